@@ -1,0 +1,1 @@
+"""Launcher scripts: train, evaluate, record and benchmark. Run each with `python -m launch.<name>`."""

@@ -1,0 +1,60 @@
+"""The JACO grasp-and-stack tasks as dm_env benchmarks: `tasks.load('orient', seed=0)`."""
+
+import dataclasses
+
+from tasks import grasp_and_stack
+from tasks import lift
+from tasks import orient
+from tasks import stack
+from tasks.shared import concept_task
+from tasks.shared import environment
+from tasks.shared import world as world_module
+from tasks.shared.concept import Outcome  # pylint: disable=unused-import
+
+# name: (config class, concept definition class, start-state factory, extra observables).
+_REGISTRY = {
+    'orient': (orient.OrientConfig, orient.OrientConcept, orient.start_state, ()),
+    'lift': (lift.LiftConfig, lift.LiftConcept, lift.start_state, ()),
+    'stack': (stack.StackConfig, stack.StackConcept, stack.start_state, ()),
+    'grasp_and_stack': (grasp_and_stack.GraspAndStackConfig, grasp_and_stack.GraspAndStackConcept,
+                        grasp_and_stack.start_state, world_module.WorldState._fields),
+}
+TASKS = tuple(_REGISTRY)
+
+
+def make_config(name: str, **overrides):
+  """The frozen config of task `name` with `overrides` applied, rejecting unknown names and fields."""
+  if name not in _REGISTRY:
+    raise ValueError(f'unknown task {name!r}; valid tasks are {", ".join(TASKS)}')
+  config_class = _REGISTRY[name][0]
+  fields = {f.name for f in dataclasses.fields(config_class)}
+  unknown = sorted(set(overrides) - fields)
+  if unknown:
+    raise ValueError(f'unknown {config_class.__name__} fields {unknown}; valid fields are '
+                     f'{sorted(fields)}')
+  return config_class(**overrides)
+
+
+def make_definition(name: str, **overrides):
+  """The concept definition of task `name`: what a concept network uses for that concept."""
+  config = make_config(name, **overrides)
+  return _REGISTRY[name][1](config)
+
+
+def make_task(name: str, **overrides) -> concept_task.ConceptTask:
+  """The composer task `name`, built on a fresh world."""
+  config = make_config(name, **overrides)
+  _, definition_class, start_state, extra = _REGISTRY[name]
+  return concept_task.ConceptTask(definition_class(config), world_module.World(),
+                                  start_state(config), extra_observables=extra)
+
+
+def load(name: str, seed=None, **overrides) -> environment.FastEnvironment:
+  """Loads task `name` as a dm_env environment.
+
+  Args:
+    name: one of `TASKS`.
+    seed: an int seed, a `np.random.RandomState`, or None for a random seed.
+    **overrides: fields of the task's config to change, e.g. `lift_height=0.08`.
+  """
+  return environment.FastEnvironment(make_task(name, **overrides), random_state=seed)

@@ -1,0 +1,149 @@
+"""The JACO grasp-and-stack world: its entities and one snapshot of its state per control step.
+
+Every concept's state vector, reward, success and validity is a function of a `WorldState`. The
+grasp-and-stack task exposes the whole snapshot in its observation, so a concept network can rebuild the
+`WorldState` from that observation alone and feed each concept exactly what its own task fed it.
+"""
+
+import collections
+from typing import NamedTuple
+
+from dm_control.entities.manipulators import kinova
+import numpy as np
+
+from tasks.shared import arena as arena_module
+from tasks.shared import constants
+from tasks.shared import props
+
+
+class WorldState(NamedTuple):
+  """What concepts read from the world after a control step. Positions in metres, world frame."""
+  joint_pos: np.ndarray  # (9,) arm joints 1-6 then fingers 1-3, rad.
+  joint_vel: np.ndarray  # (9,) rad/s.
+  pinch_pos: np.ndarray  # (3,) the pinch site, where thumb and finger 3 meet.
+  pinch_xmat: np.ndarray  # (9,) the pinch frame's rotation matrix, row-major.
+  thumb_tip_pos: np.ndarray  # (3,) finger 1's tip, opposed to finger 3.
+  finger_2_tip_pos: np.ndarray  # (3,)
+  finger_3_tip_pos: np.ndarray  # (3,)
+  prism_pos: np.ndarray  # (3,) centre of mass.
+  prism_quat: np.ndarray  # (4,) w, x, y, z.
+  prism_xmat: np.ndarray  # (9,) the prism frame's rotation matrix, row-major: x long, y across, z up.
+  prism_bottom_pos: np.ndarray  # (3,) centre of the prism's bottom face.
+  cube_pos: np.ndarray  # (3,)
+  cube_quat: np.ndarray  # (4,)
+  cube_xmat: np.ndarray  # (9,)
+  cube_top_pos: np.ndarray  # (3,) centre of the cube's top face.
+  contacts: np.ndarray  # (4,) 1.0 where in contact: prism-table, prism-cube, prism-hand, cube-hand.
+
+
+WORLD_STATE_SIZES = collections.OrderedDict(
+    joint_pos=9, joint_vel=9, pinch_pos=3, pinch_xmat=9, thumb_tip_pos=3, finger_2_tip_pos=3,
+    finger_3_tip_pos=3, prism_pos=3, prism_quat=4, prism_xmat=9, prism_bottom_pos=3, cube_pos=3,
+    cube_quat=4, cube_xmat=9,
+    cube_top_pos=3, contacts=4)
+CONTACT_PRISM_TABLE, CONTACT_PRISM_CUBE, CONTACT_PRISM_HAND, CONTACT_CUBE_HAND = range(4)
+
+_OTHER, _TABLE, _PRISM, _CUBE, _HAND = range(5)  # Kinds of geom, for classifying contacts.
+_NUM_KINDS = 5
+_CONTACT_PAIRS = ((_PRISM, _TABLE), (_PRISM, _CUBE), (_PRISM, _HAND), (_CUBE, _HAND))
+_PAIR_CODES = np.array([a * _NUM_KINDS + b for a, b in _CONTACT_PAIRS])
+_PAIR_CODES_SWAPPED = np.array([b * _NUM_KINDS + a for a, b in _CONTACT_PAIRS])
+
+
+def world_state_from_observation(observation) -> WorldState:
+  """Rebuilds the snapshot from an observation that carries every `WorldState` field by name."""
+  missing = [name for name in WorldState._fields if name not in observation]
+  if missing:
+    raise KeyError(f'observation lacks the world-state fields {missing}; only the grasp_and_stack '
+                   f'task exposes the whole world state')
+  return WorldState(**{name: np.asarray(observation[name], dtype=np.float64).reshape(-1)
+                       for name in WorldState._fields})
+
+
+class World:
+  """The arena with the JACO arm and hand, the prism and the cube, attached once and never recompiled."""
+
+  def __init__(self):
+    self.arena = arena_module.TableTop()
+    self.arm = kinova.JacoArm()
+    self.hand = kinova.JacoHand(use_pinch_site_as_tcp=True)
+    self.arm.attach(self.hand)
+    self.arena.attach(self.arm).pos = constants.ARM_BASE_POSITION
+    self.prism = props.Prism()
+    self.cube = props.Cube()
+    self.prism_joint = self.arena.add_free_entity(self.prism).freejoint
+    self.cube_joint = self.arena.add_free_entity(self.cube).freejoint
+    self.joints = list(self.arm.joints) + list(self.hand.joints)
+    self.actuators = list(self.arm.actuators) + list(self.hand.actuators)
+    self._indices = None
+
+  @property
+  def joint_names(self):
+    """Full MJCF identifiers of the six arm joints, as dm_control's inverse kinematics wants them."""
+    return [joint.full_identifier for joint in self.arm.joints]
+
+  def bind(self, physics):
+    """Caches the model indices a snapshot reads, so that `snapshot` costs microseconds."""
+    model = physics.model.ptr
+    geom_id = lambda element: physics.bind(element).element_id
+    # Each geom's kind, so that one table lookup classifies every contact of a step.
+    geom_kind = np.zeros(physics.model.ngeom, dtype=np.int64)
+    geom_kind[geom_id(self.arena.table)] = _TABLE
+    geom_kind[geom_id(self.prism.geom)] = _PRISM
+    geom_kind[geom_id(self.cube.geom)] = _CUBE
+    for geom in self.hand.mjcf_model.find_all('geom'):
+      geom_kind[geom_id(geom)] = _HAND
+    self._indices = dict(
+        qpos=np.array([model.jnt_qposadr[physics.bind(j).element_id] for j in self.joints]),
+        qvel=np.array([model.jnt_dofadr[physics.bind(j).element_id] for j in self.joints]),
+        ctrl=np.array([physics.bind(a).element_id for a in self.actuators]),
+        pinch=physics.bind(self.hand.pinch_site).element_id,
+        tips=[physics.bind(self.hand.mjcf_model.find('body', f'b_finger_tip_{i}')).element_id
+              for i in (1, 2, 3)],
+        prism_body=physics.bind(self.prism.body).element_id,
+        cube_body=physics.bind(self.cube.body).element_id,
+        prism_bottom=physics.bind(self.prism.bottom_site).element_id,
+        cube_top=physics.bind(self.cube.top_site).element_id,
+        geom_kind=geom_kind,
+        prism_qpos=model.jnt_qposadr[physics.bind(self.prism_joint).element_id],
+        cube_qpos=model.jnt_qposadr[physics.bind(self.cube_joint).element_id],
+        prism_qvel=model.jnt_dofadr[physics.bind(self.prism_joint).element_id],
+        cube_qvel=model.jnt_dofadr[physics.bind(self.cube_joint).element_id],
+    )
+    return self._indices
+
+  @property
+  def indices(self):
+    if self._indices is None:
+      raise RuntimeError('World.bind(physics) must be called before reading indices')
+    return self._indices
+
+  def snapshot(self, physics) -> WorldState:
+    """Reads the world state from `physics` (positions must be up to date, as after a step)."""
+    idx = self.indices
+    data = physics.data.ptr
+    if data.ncon:
+      kinds = idx['geom_kind'][data.contact.geom]  # (ncon, 2)
+      present = np.zeros(_NUM_KINDS * _NUM_KINDS, dtype=bool)
+      present[kinds[:, 0] * _NUM_KINDS + kinds[:, 1]] = True
+      contacts = (present[_PAIR_CODES] | present[_PAIR_CODES_SWAPPED]).astype(np.float64)
+    else:
+      contacts = np.zeros(len(_CONTACT_PAIRS))
+    tips = data.xpos[idx['tips']]
+    return WorldState(
+        joint_pos=data.qpos[idx['qpos']].copy(),
+        joint_vel=data.qvel[idx['qvel']].copy(),
+        pinch_pos=data.site_xpos[idx['pinch']].copy(),
+        pinch_xmat=data.site_xmat[idx['pinch']].copy(),
+        thumb_tip_pos=tips[0],
+        finger_2_tip_pos=tips[1],
+        finger_3_tip_pos=tips[2],
+        prism_pos=data.xpos[idx['prism_body']].copy(),
+        prism_quat=data.xquat[idx['prism_body']].copy(),
+        prism_xmat=data.xmat[idx['prism_body']].copy(),
+        prism_bottom_pos=data.site_xpos[idx['prism_bottom']].copy(),
+        cube_pos=data.xpos[idx['cube_body']].copy(),
+        cube_quat=data.xquat[idx['cube_body']].copy(),
+        cube_xmat=data.xmat[idx['cube_body']].copy(),
+        cube_top_pos=data.site_xpos[idx['cube_top']].copy(),
+        contacts=contacts)
