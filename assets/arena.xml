@@ -19,7 +19,7 @@
     <light name="top" pos="0 0 1.5" dir="0 0 -1" directional="true" castshadow="false"/>
     <geom name="table" type="plane" size="0.8 0.8 0.1" material="table" friction="1 0.005 0.0001"
           solimp="0.95 0.99 0.001" solref="0.004 1"/>
-    <camera name="front" pos="0 -0.85 0.55" xyaxes="1 0 0 0 0.55 0.835"/>
+    <camera name="front" pos="0 -0.6 0.4" xyaxes="1 0 0 0 0.5 0.866"/>
     <camera name="side" pos="0.85 -0.05 0.45" xyaxes="0 1 0 -0.45 0 0.89"/>
     <camera name="top_down" pos="0 0 1.1" xyaxes="1 0 0 0 1 0"/>
   </worldbody>

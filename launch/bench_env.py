@@ -3,10 +3,12 @@
   python -m launch.bench_env [--tasks orient,lift,stack,grasp_and_stack] [--steps 3000] [--rounds 3]
 
 For each task it prints env steps/s with uniformly random actions, resets included at the episode
-lengths the task's own terminals give; the mean reset time; the ratio of steps/s to the raw ceiling,
-which is mj_step's rate on the same model from the same start states divided by the physics steps per
-control step; and the ratio to dm_control's `manipulation.load('stack_2_bricks_features')` with the
-same random-action loop. Measurements alternate in rounds and report medians, because a shared machine
+lengths the task's own terminals give; the mean reset time; the ratio of steps/s to the raw ceiling;
+and the ratio to dm_control's `manipulation.load('stack_2_bricks_features')` with the same
+random-action loop. The raw ceiling replays exactly the physics work the environment did: every
+episode's start state and every step's actuator controls, recorded during the timed run, stepped with
+bare `mujoco.mj_step(model, data, n_sub_steps)`; so it is mj_step's rate on the same model and the same
+trajectories, divided by the physics steps per control step. Measurements alternate in rounds and report medians, because a shared machine
 is noisy: only the ratios measured side by side in one run mean much.
 """
 
@@ -22,11 +24,16 @@ import numpy as np
 import tasks
 
 
-def _random_action_loop(env, num_steps, random_state):
-  """(steps/s, resets, seconds in reset) of `num_steps` random-action steps, resets included."""
+def _random_action_loop(env, num_steps, random_state, record=False):
+  """Times `num_steps` random-action steps, resets included.
+
+  Returns (steps/s, resets, seconds in reset, trajectory), where the trajectory, when `record`, lists
+  each episode's start (qpos, qvel) and the actuator controls of each of its steps.
+  """
   spec = env.action_spec()
   actions = random_state.uniform(spec.minimum, spec.maximum, size=(num_steps,) + spec.shape)
-  reset_seconds, resets = 0.0, 0
+  data = env.physics.data if record else None
+  reset_seconds, resets, trajectory = 0.0, 0, []
   start = time.perf_counter()
   timestep = None
   for action in actions:
@@ -35,26 +42,27 @@ def _random_action_loop(env, num_steps, random_state):
       timestep = env.reset()
       reset_seconds += time.perf_counter() - reset_start
       resets += 1
+      if record:
+        trajectory.append((data.qpos.copy(), data.qvel.copy(), []))
     timestep = env.step(action)
-  return num_steps / (time.perf_counter() - start), resets, reset_seconds
+    if record:
+      trajectory[-1][2].append(data.ctrl.copy())
+  return num_steps / (time.perf_counter() - start), resets, reset_seconds, trajectory
 
 
-def _raw_ceiling(env, num_steps, episode_length, random_state):
-  """Control steps/s that bare mj_step achieves on `env`'s model from its start states."""
-  physics = env.physics
-  model, data = physics.model.ptr, mujoco.MjData(physics.model.ptr)
-  env.reset()
-  start_qpos, start_qvel = physics.data.qpos.copy(), physics.data.qvel.copy()
+def _raw_ceiling(env, trajectory):
+  """Control steps/s of bare mj_step replaying the recorded starts and controls on `env`'s model."""
+  model = env.physics.model.ptr
+  data = mujoco.MjData(model)
   n_sub_steps = env.task.physics_steps_per_control_step
-  controls = random_state.uniform(model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1],
-                                  size=(num_steps, model.nu))
+  num_steps = sum(len(controls) for _, _, controls in trajectory)
   start = time.perf_counter()
-  for i, ctrl in enumerate(controls):
-    if i % episode_length == 0:
-      data.qpos[:], data.qvel[:] = start_qpos, start_qvel
-      mujoco.mj_forward(model, data)
-    data.ctrl[:] = ctrl
-    mujoco.mj_step(model, data, n_sub_steps)
+  for qpos, qvel, controls in trajectory:
+    data.qpos[:], data.qvel[:] = qpos, qvel
+    mujoco.mj_forward(model, data)
+    for ctrl in controls:
+      data.ctrl[:] = ctrl
+      mujoco.mj_step(model, data, n_sub_steps)
   return num_steps / (time.perf_counter() - start)
 
 
@@ -83,9 +91,10 @@ def main():
   reference_rates = []
   for _ in range(args.rounds):
     for name, env in envs.items():
-      rate, resets, reset_seconds = _random_action_loop(env, args.steps, random_state)
+      rate, resets, reset_seconds, trajectory = _random_action_loop(env, args.steps, random_state,
+                                                                    record=True)
       mean_length = args.steps / resets
-      raw = _raw_ceiling(env, args.steps, max(1, int(round(mean_length))), random_state)
+      raw = _raw_ceiling(env, trajectory)
       samples[name]['env'].append(rate)
       samples[name]['raw'].append(raw)
       samples[name]['reset_ms'].append(1e3 * reset_seconds / resets)
