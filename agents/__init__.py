@@ -1,0 +1,13 @@
+"""Acme-style JAX agents for CNRL Suite: TRPO for control concepts, DQN for selectors.
+
+The shared pieces (interfaces, environment loop, checkpoints, observation handling,
+running normalization) live at this level; each algorithm is a subpackage split one
+concern per file (config, networks, losses, learning, actor, ...).
+"""
+
+from agents.core import Actor, EnvironmentSpec, Learner, Saveable, VariableSource
+from agents.core import make_environment_spec
+from agents.checkpointing import CheckpointError
+from agents.environment_loop import Counter, EnvironmentLoop
+from agents.observations import flatten_observation, observation_keys, observation_size
+from agents.running_stats import RunningMeanStd

@@ -1,0 +1,247 @@
+"""TRPO agent: rollout workers + numpy actors + the jitted learner, with checkpoints.
+
+Typical use::
+
+    agent = TRPO(env_factory, TRPOConfig(), seed=0)
+    for _ in range(100):
+        metrics = agent.update()      # Collect 1024 steps, one policy + value update.
+    agent.save('trpo.npz')
+    evaluation_actor = agent.actor(deterministic=True)
+"""
+
+import math
+import time
+from typing import Any, Callable, Dict, List, Optional, Sequence
+
+import jax
+import numpy as np
+
+from agents import checkpointing
+from agents import core
+from agents import observations as observations_lib
+from agents import running_stats
+from agents.trpo import actor as trpo_actor
+from agents.trpo import config as trpo_config
+from agents.trpo import learning
+from agents.trpo import networks as trpo_networks
+from agents.trpo import workers as workers_lib
+
+AGENT_KIND = 'trpo'
+_VARIABLE_NAMES = ('policy', 'value', 'normalizer')
+
+
+class TRPO(core.VariableSource, core.Saveable):
+    """Baselines-style parallel TRPO on a dm_env with bounded continuous actions.
+
+    Args:
+      env_factory: picklable `env_factory(seed) -> dm_env.Environment`; called once
+        here for the specs and once in every worker.
+      config: hyperparameters; defaults are the paper's.
+      seed: seeds parameters, value minibatches, environments and action noise.
+      num_workers: overrides `config.num_workers`; 0 or 1 steps the environment in
+        this process, more starts that many processes.
+      workers: a ready `RolloutWorkers` to use instead (e.g. a distributed engine).
+    """
+
+    def __init__(self, env_factory: workers_lib.EnvFactory,
+                 config: Optional[trpo_config.TRPOConfig] = None, seed: int = 0,
+                 num_workers: Optional[int] = None,
+                 workers: Optional[workers_lib.RolloutWorkers] = None):
+        self.config = config = config if config is not None else trpo_config.TRPOConfig()
+        self._env_factory = env_factory
+        self._seed = seed
+        environment = env_factory(seed)
+        try:
+            self.environment_spec = core.make_environment_spec(environment)
+        finally:
+            environment.close()
+        action_spec = self.environment_spec.actions
+        if not core.is_bounded_continuous(action_spec):
+            raise ValueError('TRPO needs a float BoundedArray action spec, the environment '
+                             f'has {action_spec!r}')
+        self.observation_size = observations_lib.observation_size(
+            self.environment_spec.observations)
+        self.action_size = int(np.prod(action_spec.shape))
+
+        self.networks = trpo_networks.make_networks(
+            self.observation_size, self.action_size, config.hidden_sizes)
+        self.learner = learning.TRPOLearner(self.networks, config, jax.random.PRNGKey(seed))
+        self.normalizer = (running_stats.RunningMeanStd(self.observation_size)
+                           if config.normalize_observations else None)
+
+        if workers is None:
+            num_workers = config.num_workers if num_workers is None else num_workers
+            if num_workers < 0:
+                raise ValueError(f'`num_workers` must be >= 0, got {num_workers!r}')
+            if num_workers <= 1:
+                workers = workers_lib.InProcessWorkers(env_factory, seed)
+            else:
+                workers = workers_lib.LocalProcessWorkers(env_factory, seed, num_workers)
+        self.workers = workers
+
+        self.num_steps = 0
+        self.num_episodes = 0
+        self.timing = {'collect_seconds': 0.0, 'environment_seconds': 0.0,
+                       'actor_seconds': 0.0, 'learner_seconds': 0.0}
+
+    @property
+    def num_updates(self) -> int:
+        return int(self.learner.state.num_updates)
+
+    def _normalizer_params(self) -> Optional[running_stats.NormalizerParams]:
+        return None if self.normalizer is None else self.normalizer.params()
+
+    def update(self) -> Dict[str, Any]:
+        """Collects `timesteps_per_batch` steps and applies one TRPO update.
+
+        Returns:
+          Metrics: the learner's (mean_kl, surrogate_improvement, line_search_steps,
+          step_accepted, entropy, value_loss, ...), the returns of episodes that
+          finished in this batch, and where the time went.
+        """
+        start = time.perf_counter()
+        acting_normalizer = self._normalizer_params()
+        batch = self.workers.collect(self.get_variables(['policy'])[0], acting_normalizer,
+                                     self.config.timesteps_per_batch)
+        collected = time.perf_counter()
+
+        normalize = trpo_actor.normalize_or_cast
+        observations = normalize(batch.observations, acting_normalizer)
+        next_observations = normalize(batch.next_observations, acting_normalizer)
+        if self.normalizer is not None:  # Baselines updates ob_rms before the step.
+            self.normalizer.update(batch.observations)
+        inputs = learning.LearnerInputs(
+            observations=observations, next_observations=next_observations,
+            update_observations=normalize(batch.observations, self._normalizer_params()),
+            actions=batch.actions, rewards=batch.rewards, discounts=batch.discounts,
+            ends=batch.ends.astype(np.float32))
+        metrics: Dict[str, Any] = self.learner.update(inputs)
+        learned = time.perf_counter()
+
+        self.num_steps += len(batch.rewards)
+        self.num_episodes += len(batch.episode_returns)
+        step_timing = {
+            'collect_seconds': collected - start, 'learner_seconds': learned - collected,
+            'environment_seconds': batch.environment_seconds,
+            'actor_seconds': batch.actor_seconds}
+        for key, value in step_timing.items():
+            self.timing[key] += value
+        metrics.update(step_timing)
+        metrics.update(
+            episode_returns=batch.episode_returns.tolist(),
+            episode_lengths=batch.episode_lengths.tolist(),
+            mean_episode_return=(float(np.mean(batch.episode_returns))
+                                 if len(batch.episode_returns) else math.nan),
+            num_truncations=int(batch.truncations.sum()),
+            num_terminations=int(batch.terminations.sum()),
+            num_updates=self.num_updates, num_steps=self.num_steps,
+            num_episodes=self.num_episodes)
+        return metrics
+
+    def train(self, num_steps: int,
+              callback: Optional[Callable[[Dict[str, Any]], Optional[bool]]] = None
+              ) -> List[Dict[str, Any]]:
+        """Updates until `num_steps` more environment steps were collected.
+
+        Args:
+          num_steps: environment steps to collect (rounded up to whole batches).
+          callback: called with each update's metrics; returning True stops early.
+
+        Returns:
+          The metrics of every update.
+        """
+        if num_steps < 0:
+            raise ValueError(f'`num_steps` must be non-negative, got {num_steps!r}')
+        history = []
+        target = self.num_steps + num_steps
+        while self.num_steps < target:
+            metrics = self.update()
+            history.append(metrics)
+            if callback is not None and callback(metrics):
+                break
+        return history
+
+    def actor(self, deterministic: bool = True, seed: int = 0) -> trpo_actor.TRPOActor:
+        """An actor on the current policy; its `update()` pulls newer variables."""
+        return trpo_actor.TRPOActor(
+            self.get_variables(['policy'])[0], self._normalizer_params(),
+            self.environment_spec.observations, self.environment_spec.actions,
+            seed=seed, deterministic=deterministic, variable_source=self)
+
+    def get_variables(self, names: Optional[Sequence[str]] = None) -> List[Any]:
+        """Numpy copies of 'policy', 'value' params and 'normalizer' (or None)."""
+        names = _VARIABLE_NAMES if names is None else names
+        state = self.learner.state
+        out = []
+        for name in names:
+            if name == 'policy':
+                out.append(jax.device_get(state.policy_params))
+            elif name == 'value':
+                out.append(jax.device_get(state.value_params))
+            elif name == 'normalizer':
+                out.append(self._normalizer_params())
+            else:
+                raise ValueError(f'unknown variable {name!r}; known: {_VARIABLE_NAMES!r}')
+        return out
+
+    # Checkpoints. Worker environments are not saved: a restored agent starts fresh
+    # episodes, as any restart of Baselines would.
+
+    def save(self, path: str) -> None:
+        """Writes params, value optimizer state, normalizer, RNG key and counters."""
+        arrays = checkpointing.flatten_tree('state', self.learner.state)
+        if self.normalizer is not None:
+            arrays.update(checkpointing.flatten_tree('normalizer', self.normalizer.state()))
+        checkpointing.save(
+            path, agent=AGENT_KIND, config=checkpointing.config_to_dict(self.config),
+            arrays=arrays,
+            extra={'num_steps': self.num_steps, 'num_episodes': self.num_episodes,
+                   'observation_size': self.observation_size,
+                   'action_size': self.action_size})
+
+    def restore(self, path: str) -> None:
+        """Loads a checkpoint saved by an agent of the same shapes."""
+        checkpoint = checkpointing.load(path, agent=AGENT_KIND,
+                                        config_cls=trpo_config.TRPOConfig)
+        extra = checkpoint.extra
+        for name in ('observation_size', 'action_size'):
+            if extra.get(name) != getattr(self, name):
+                raise checkpointing.CheckpointError(
+                    path, f'{name} is {extra.get(name)!r}, this agent has '
+                    f'{getattr(self, name)!r}')
+        stored = checkpointing.config_from_dict(trpo_config.TRPOConfig, checkpoint.config)
+        if stored.hidden_sizes != self.config.hidden_sizes:
+            raise checkpointing.CheckpointError(
+                path, f'hidden_sizes {stored.hidden_sizes!r} != {self.config.hidden_sizes!r}')
+        state = checkpointing.unflatten_like(path, 'state', self.learner.state,
+                                             checkpoint.arrays)
+        self.learner.state = jax.tree.map(jax.numpy.asarray, state)
+        if self.normalizer is not None:
+            self.normalizer.set_state(checkpointing.unflatten_like(
+                path, 'normalizer', self.normalizer.state(), checkpoint.arrays))
+        self.num_steps = int(extra['num_steps'])
+        self.num_episodes = int(extra['num_episodes'])
+
+    @classmethod
+    def from_checkpoint(cls, path: str, env_factory: workers_lib.EnvFactory,
+                        seed: int = 0, num_workers: Optional[int] = None) -> 'TRPO':
+        """Builds an agent with the checkpoint's config and restores its state."""
+        checkpoint = checkpointing.load(path, agent=AGENT_KIND,
+                                        config_cls=trpo_config.TRPOConfig)
+        config = checkpointing.config_from_dict(trpo_config.TRPOConfig, checkpoint.config)
+        agent = cls(env_factory, config, seed=seed, num_workers=num_workers)
+        try:
+            agent.restore(path)
+        except BaseException:
+            agent.close()
+            raise
+        return agent
+
+    def close(self) -> None:
+        self.workers.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

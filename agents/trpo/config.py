@@ -1,0 +1,72 @@
+"""TRPO hyperparameters: OpenAI Baselines' trpo_mpi, with the paper's values.
+
+The paper (Sec. "Training", concept-network-rl.tex) trained control concepts with
+Baselines' parallel TRPO, "default hyperparameters, including a batch size of 1024,
+a maximum KL divergence of 0.01, a gamma of 0.99, and a step size of 1e-3" (the value
+function's Adam step size), with 16 workers. The remaining values are trpo_mpi's
+defaults, named here so nothing is hidden.
+"""
+
+import dataclasses
+import os
+from typing import Tuple
+
+
+@dataclasses.dataclass(frozen=True)
+class TRPOConfig:
+    """Configuration of `agents.trpo.TRPO`."""
+    # Trust region: the largest mean KL(old || new) a policy step may reach (paper).
+    max_kl: float = 0.01
+    # Discount factor (paper); multiplies the environment's per-step discount.
+    discount: float = 0.99
+    # GAE lambda (Baselines `lam`).
+    gae_lambda: float = 0.98
+    # Environment steps collected per update, summed over workers (paper: 1024).
+    timesteps_per_batch: int = 1024
+    # Conjugate gradient iterations solving F x = g (Baselines `cg_iters`).
+    cg_iters: int = 10
+    # Damping added to the Fisher-vector product: (F + damping I) v (Baselines).
+    cg_damping: float = 1e-2
+    # Use every k-th sample of the batch for Fisher-vector products (Baselines: 5).
+    fisher_subsample: int = 5
+    # Line search: try step sizes 1, 1/2, ..., 1/2**(n-1) of the full step (Baselines: 10).
+    line_search_steps: int = 10
+    # Accept a step only if its mean KL <= this * max_kl (Baselines: 1.5).
+    line_search_kl_factor: float = 1.5
+    # Entropy bonus coefficient in the surrogate (Baselines `entcoeff`).
+    entropy_coeff: float = 0.0
+    # Standardize advantages over the batch before the policy step (Baselines does).
+    standardize_advantages: bool = True
+    # Value function: Adam step size (paper: 1e-3).
+    value_learning_rate: float = 1e-3
+    # Value function: epochs over the batch per update (Baselines `vf_iters`).
+    value_epochs: int = 3
+    # Value function: minibatch size; the last partial minibatch is dropped (Baselines).
+    value_minibatch_size: int = 64
+    # Hidden layer sizes of both policy and value MLPs, tanh (Baselines `MlpPolicy`).
+    hidden_sizes: Tuple[int, ...] = (64, 64)
+    # Normalize observations with running mean/std and clip to [-5, 5] (Baselines).
+    normalize_observations: bool = True
+    # Rollout worker processes; 0 or 1 steps the environment in this process.
+    num_workers: int = dataclasses.field(default_factory=lambda: os.cpu_count() or 1)
+
+    def __post_init__(self):
+        positive = ('max_kl', 'timesteps_per_batch', 'cg_iters', 'fisher_subsample',
+                    'line_search_steps', 'line_search_kl_factor', 'value_learning_rate',
+                    'value_epochs', 'value_minibatch_size')
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ValueError(f'`{name}` must be positive, got {getattr(self, name)!r}')
+        for name in ('discount', 'gae_lambda'):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f'`{name}` must be in [0, 1], got {getattr(self, name)!r}')
+        if self.cg_damping < 0:
+            raise ValueError(f'`cg_damping` must be >= 0, got {self.cg_damping!r}')
+        if self.num_workers < 0:
+            raise ValueError(f'`num_workers` must be >= 0, got {self.num_workers!r}')
+        if self.value_minibatch_size > self.timesteps_per_batch:
+            raise ValueError(
+                f'`value_minibatch_size` ({self.value_minibatch_size}) exceeds '
+                f'`timesteps_per_batch` ({self.timesteps_per_batch})')
+        if not self.hidden_sizes or any(h <= 0 for h in self.hidden_sizes):
+            raise ValueError(f'`hidden_sizes` must be positive sizes, got {self.hidden_sizes!r}')

@@ -1,0 +1,301 @@
+"""Rollout workers: environments stepped by numpy actors, in-process or in processes.
+
+The learner only sees the abstract `RolloutWorkers` (`collect(...) -> Batch`,
+`close()`), so a distributed engine (e.g. Ray actors) can replace the local process
+pool without touching the learner. Each worker owns one environment, made in the
+worker by a picklable `env_factory(seed) -> dm_env.Environment`, and keeps its state
+across `collect` calls: like Baselines, episodes run on across batches.
+
+A batch concatenates the workers' segments in worker order; each segment's last step
+is marked as an end so GAE neither leaks across segments nor drops its bootstrap.
+"""
+
+import abc
+import multiprocessing
+import time
+import traceback
+from typing import Any, Callable, List, Mapping, NamedTuple, Optional, Sequence
+
+import dm_env
+import numpy as np
+
+from agents import observations as observations_lib
+from agents import running_stats
+from agents.trpo import actor as trpo_actor
+
+EnvFactory = Callable[[int], dm_env.Environment]
+
+
+class Batch(NamedTuple):
+    """T transitions; per-step arrays have leading axis T, observations are raw."""
+    observations: np.ndarray  # (T, obs) float32, state acted in.
+    actions: np.ndarray  # (T, act) float32, unclipped policy samples.
+    rewards: np.ndarray  # (T,) float32.
+    discounts: np.ndarray  # (T,) float32, environment discount (0 = termination).
+    next_observations: np.ndarray  # (T, obs) successor; an episode's final state at ends.
+    ends: np.ndarray  # (T,) bool, episode or segment ends after step t.
+    truncations: np.ndarray  # (T,) bool, episode hit LAST with discount > 0 (time limit).
+    terminations: np.ndarray  # (T,) bool, episode hit LAST with discount 0.
+    episode_returns: np.ndarray  # (E,) float64, episodes that finished in this batch.
+    episode_lengths: np.ndarray  # (E,) int64.
+    environment_seconds: float  # Summed over workers: env.step/reset.
+    actor_seconds: float  # Summed over workers: numpy policy sampling.
+
+
+def concatenate(batches: Sequence[Batch]) -> Batch:
+    """Joins segments in order; timings add up."""
+    fields = {}
+    for name in Batch._fields:
+        values = [getattr(b, name) for b in batches]
+        fields[name] = (float(sum(values)) if name.endswith('_seconds')
+                        else np.concatenate(values))
+    return Batch(**fields)
+
+
+def split_steps(num_steps: int, num_workers: int) -> List[int]:
+    """Near-equal shares of `num_steps`, the first workers taking the remainder."""
+    if num_steps < num_workers:
+        raise ValueError(f'`num_steps` ({num_steps}) must be >= the number of workers '
+                         f'({num_workers})')
+    return [num_steps // num_workers + (i < num_steps % num_workers)
+            for i in range(num_workers)]
+
+
+def worker_seeds(seed: int, index: int):
+    """(environment seed, actor seed) of worker `index`, independent streams."""
+    env_seed, actor_seed = np.random.SeedSequence([seed, index]).generate_state(2)
+    return int(env_seed), int(actor_seed)
+
+
+class Rollout:
+    """One environment and one numpy actor; the unit every worker kind runs."""
+
+    def __init__(self, env_factory: EnvFactory, seed: int, index: int):
+        env_seed, self._actor_seed = worker_seeds(seed, index)
+        self._env = env_factory(env_seed)
+        self._observation_spec = self._env.observation_spec()
+        self._action_spec = self._env.action_spec()
+        self._keys = observations_lib.observation_keys(self._observation_spec)
+        self._actor: Optional[trpo_actor.TRPOActor] = None
+        self._timestep: Optional[dm_env.TimeStep] = None
+        self._episode_return = 0.0
+        self._episode_length = 0
+
+    def collect(self, policy_params: Mapping[str, Any],
+                normalizer: Optional[running_stats.NormalizerParams],
+                num_steps: int) -> Batch:
+        """Steps the environment `num_steps` times with the given policy."""
+        if self._actor is None:
+            self._actor = trpo_actor.TRPOActor(policy_params, normalizer,
+                                               self._observation_spec, self._action_spec,
+                                               seed=self._actor_seed)
+        else:
+            self._actor.set_variables(policy_params, normalizer)
+        env_seconds = actor_seconds = 0.0
+        if self._timestep is None:
+            t = time.perf_counter()
+            self._timestep = self._env.reset()
+            env_seconds += time.perf_counter() - t
+
+        flatten = lambda o: observations_lib.flatten_observation(o, self._keys)
+        obs = flatten(self._timestep.observation)
+        observations = np.empty((num_steps, obs.size), np.float32)
+        next_observations = np.empty_like(observations)
+        actions = np.empty((num_steps, int(np.prod(self._action_spec.shape))), np.float32)
+        rewards = np.empty(num_steps, np.float32)
+        discounts = np.empty(num_steps, np.float32)
+        ends = np.zeros(num_steps, bool)
+        truncations = np.zeros(num_steps, bool)
+        terminations = np.zeros(num_steps, bool)
+        episode_returns, episode_lengths = [], []
+
+        for i in range(num_steps):
+            t = time.perf_counter()
+            raw_action = self._actor.sample(obs)
+            actor_seconds += time.perf_counter() - t
+            t = time.perf_counter()
+            timestep = self._env.step(self._actor.clip(raw_action))
+            env_seconds += time.perf_counter() - t
+
+            next_obs = flatten(timestep.observation)
+            observations[i] = obs
+            actions[i] = raw_action.ravel()
+            rewards[i] = timestep.reward
+            discounts[i] = timestep.discount
+            next_observations[i] = next_obs
+            self._episode_return += float(timestep.reward)
+            self._episode_length += 1
+            if timestep.last():
+                ends[i] = True
+                terminations[i] = timestep.discount == 0
+                truncations[i] = not terminations[i]
+                episode_returns.append(self._episode_return)
+                episode_lengths.append(self._episode_length)
+                self._episode_return, self._episode_length = 0.0, 0
+                t = time.perf_counter()
+                timestep = self._env.reset()
+                env_seconds += time.perf_counter() - t
+                next_obs = flatten(timestep.observation)
+            self._timestep = timestep
+            obs = next_obs
+        ends[-1] = True  # Segment end: bootstrap from next_observations[-1].
+
+        return Batch(observations, actions, rewards, discounts, next_observations, ends,
+                     truncations, terminations, np.asarray(episode_returns, np.float64),
+                     np.asarray(episode_lengths, np.int64), env_seconds, actor_seconds)
+
+    def close(self) -> None:
+        self._env.close()
+
+
+class RolloutWorkers(abc.ABC):
+    """Where rollouts happen; the learner's only view of its environments."""
+
+    @property
+    @abc.abstractmethod
+    def num_workers(self) -> int:
+        """Number of environments stepped in parallel."""
+
+    @abc.abstractmethod
+    def collect(self, policy_params: Mapping[str, Any],
+                normalizer: Optional[running_stats.NormalizerParams],
+                num_steps: int) -> Batch:
+        """Runs all workers with these (numpy) variables for `num_steps` steps in total."""
+
+    @abc.abstractmethod
+    def close(self) -> None:
+        """Releases environments and processes."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class InProcessWorkers(RolloutWorkers):
+    """`num_envs` environments stepped one after another in this process.
+
+    Produces the same batches as `LocalProcessWorkers` with as many workers and the
+    same seed; used for tests and single-core runs.
+    """
+
+    def __init__(self, env_factory: EnvFactory, seed: int, num_envs: int = 1):
+        if num_envs < 1:
+            raise ValueError(f'`num_envs` must be >= 1, got {num_envs!r}')
+        self._rollouts = [Rollout(env_factory, seed, i) for i in range(num_envs)]
+
+    @property
+    def num_workers(self) -> int:
+        return len(self._rollouts)
+
+    def collect(self, policy_params, normalizer, num_steps):
+        shares = split_steps(num_steps, len(self._rollouts))
+        return concatenate([r.collect(policy_params, normalizer, n)
+                            for r, n in zip(self._rollouts, shares)])
+
+    def close(self):
+        for rollout in self._rollouts:
+            rollout.close()
+        self._rollouts = []
+
+
+def _worker_main(conn, env_factory: EnvFactory, seed: int, index: int) -> None:
+    """Serves ('collect', args) / ('close', None) requests over a pipe."""
+    try:
+        rollout = Rollout(env_factory, seed, index)
+        conn.send(('ready', None))
+    except Exception:  # pylint: disable=broad-except
+        conn.send(('error', traceback.format_exc()))
+        return
+    while True:
+        try:
+            command, payload = conn.recv()
+        except EOFError:  # Parent went away.
+            break
+        if command == 'close':
+            break
+        try:
+            conn.send(('ok', rollout.collect(*payload)))
+        except Exception:  # pylint: disable=broad-except
+            conn.send(('error', traceback.format_exc()))
+    rollout.close()
+    conn.close()
+
+
+class LocalProcessWorkers(RolloutWorkers):
+    """One process per worker, each owning an environment, talking over pipes.
+
+    Uses a 'spawn' (default) or 'forkserver' context: forking a process that has
+    initialized jax's thread pools is unsafe. `env_factory` must be picklable
+    (a module-level function or a `functools.partial` of one).
+    """
+
+    def __init__(self, env_factory: EnvFactory, seed: int, num_workers: int,
+                 start_method: str = 'spawn'):
+        if num_workers < 1:
+            raise ValueError(f'`num_workers` must be >= 1, got {num_workers!r}')
+        if start_method not in ('spawn', 'forkserver'):
+            raise ValueError(f"`start_method` must be 'spawn' or 'forkserver', got "
+                             f'{start_method!r}')
+        context = multiprocessing.get_context(start_method)
+        self._conns, self._processes = [], []
+        for i in range(num_workers):
+            parent_conn, child_conn = context.Pipe()
+            process = context.Process(target=_worker_main,
+                                      args=(child_conn, env_factory, seed, i), daemon=True)
+            process.start()
+            child_conn.close()
+            self._conns.append(parent_conn)
+            self._processes.append(process)
+        try:
+            for i in range(num_workers):
+                self._receive(i)
+        except BaseException:
+            self.close()
+            raise
+
+    @property
+    def num_workers(self) -> int:
+        return len(self._conns)
+
+    def _receive(self, index: int):
+        try:
+            status, payload = self._conns[index].recv()
+        except EOFError as e:
+            raise RuntimeError(f'rollout worker {index} died '
+                               f'(exit code {self._processes[index].exitcode})') from e
+        if status == 'error':
+            raise RuntimeError(f'rollout worker {index} failed:\n{payload}')
+        return payload
+
+    def collect(self, policy_params, normalizer, num_steps):
+        if not self._conns:
+            raise RuntimeError('workers are closed')
+        shares = split_steps(num_steps, len(self._conns))
+        for conn, share in zip(self._conns, shares):
+            conn.send(('collect', (policy_params, normalizer, share)))
+        results, errors = [], []
+        for i in range(len(self._conns)):  # Drain every pipe before raising.
+            try:
+                results.append(self._receive(i))
+            except RuntimeError as e:
+                errors.append(e)
+        if errors:
+            raise errors[0]
+        return concatenate(results)
+
+    def close(self):
+        for conn in self._conns:
+            try:
+                conn.send(('close', None))
+            except (BrokenPipeError, OSError):
+                pass
+        for process in self._processes:
+            process.join(timeout=10)
+            if process.is_alive():
+                process.terminate()
+                process.join()
+        for conn in self._conns:
+            conn.close()
+        self._conns, self._processes = [], []
