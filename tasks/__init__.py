@@ -11,13 +11,13 @@ from tasks.shared import environment
 from tasks.shared import world as world_module
 from tasks.shared.concept import Outcome  # pylint: disable=unused-import
 
-# name: (config class, concept definition class, start-state factory, extra observables).
+# name: (config class, concept definition class, start-state factory, observe the world state).
 _REGISTRY = {
-    'orient': (orient.OrientConfig, orient.OrientConcept, orient.start_state, ()),
-    'lift': (lift.LiftConfig, lift.LiftConcept, lift.start_state, ()),
-    'stack': (stack.StackConfig, stack.StackConcept, stack.start_state, ()),
+    'orient': (orient.OrientConfig, orient.OrientConcept, orient.start_state, False),
+    'lift': (lift.LiftConfig, lift.LiftConcept, lift.start_state, False),
+    'stack': (stack.StackConfig, stack.StackConcept, stack.start_state, False),
     'grasp_and_stack': (grasp_and_stack.GraspAndStackConfig, grasp_and_stack.GraspAndStackConcept,
-                        grasp_and_stack.start_state, world_module.WorldState._fields),
+                        grasp_and_stack.start_state, True),
 }
 TASKS = tuple(_REGISTRY)
 
@@ -44,9 +44,9 @@ def make_definition(name: str, **overrides):
 def make_task(name: str, **overrides) -> concept_task.ConceptTask:
   """The composer task `name`, built on a fresh world."""
   config = make_config(name, **overrides)
-  _, definition_class, start_state, extra = _REGISTRY[name]
+  _, definition_class, start_state, observe_world_state = _REGISTRY[name]
   return concept_task.ConceptTask(definition_class(config), world_module.World(),
-                                  start_state(config), extra_observables=extra)
+                                  start_state(config), observe_world_state=observe_world_state)
 
 
 def load(name: str, seed=None, **overrides) -> environment.FastEnvironment:

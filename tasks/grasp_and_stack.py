@@ -1,7 +1,7 @@
 """Grasp-and-Stack: the full task, grasp the prism and stack it on the cube, in 150 steps.
 
 Its reward is Appendix A's staged full-task reward, which the selectors of a concept network maximize;
-its observation is Table 1's selector features plus full proprioception plus every `WorldState` field,
+its observation is Table 1's selector features plus full proprioception plus the whole `WorldState` as one flat `world_state` vector,
 so a concept network can compute each child concept's own state from it.
 """
 

@@ -89,6 +89,8 @@ class StackConcept(concept.ConceptDefinition):
 
   def succeeded(self, world, context):
     del context  # Unused.
+    if not world.contacts[world_module.CONTACT_PRISM_CUBE]:
+      return False  # Cheap test first: the full task asks this every step.
     d, theta_xy, _ = self.errors(world)
     return self._stacked(d, theta_xy, world)
 

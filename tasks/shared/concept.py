@@ -29,6 +29,10 @@ class Outcome(str, enum.Enum):
   PRISM_TOO_FAR_FROM_CUBE = 'prism_too_far_from_cube'  # Stack.
   PRISM_TOUCHED_TABLE = 'prism_touched_table'  # Stack: the prism touched the ground.
   PRISM_OFF_TABLE = 'prism_off_table'  # Grasp-and-Stack: the prism left the workspace.
+  # Concept networks: a selector with no child valid here, and a child chosen outside its region
+  # (the paper's no-op variant).
+  NO_VALID_CHILD = 'no_valid_child'
+  CHOSEN_OUTSIDE_REGION = 'chosen_outside_region'
 
   @property
   def is_failure(self) -> bool:

@@ -19,13 +19,14 @@ StartState = Callable[..., None]
 class ConceptTask(composer.Task):
   """Runs a `ConceptDefinition` as a dm_control composer task.
 
-  Observations are the concept's state features; the action is the concept's action; rewards, episode
+  Observations are the concept's state features (and, with `observe_world_state`, the whole
+  `WorldState` as one flat `world_state` vector, which concept networks read); the action is the concept's action; rewards, episode
   ends and discounts are the definition's (discount 0 on success or failure, 1 on the time limit, which
   is a truncation). After each episode `outcome` says how it ended.
   """
 
   def __init__(self, definition: concept_module.ConceptDefinition, world: world_module.World,
-               start_state: StartState, extra_observables=()):
+               start_state: StartState, observe_world_state: bool = False):
     self._definition = definition
     self._world = world
     self._start_state = start_state
@@ -39,8 +40,10 @@ class ConceptTask(composer.Task):
     self._steps_taken = 0
     self._outcome = None
     self._task_observables = {}
-    self._extra = tuple(name for name in extra_observables if name not in definition.feature_sizes())
-    names = list(definition.feature_sizes()) + list(self._extra)
+    self._observe_world_state = observe_world_state
+    names = list(definition.feature_sizes())
+    if observe_world_state:
+      names.append(world_module.WORLD_STATE_KEY)
     for name in names:
       obs = observable.Generic(lambda physics, name=name: self._features[name])
       obs.enabled = True
@@ -118,10 +121,11 @@ class ConceptTask(composer.Task):
     self._features = self.features(self._state)
 
   def features(self, state):
-    """The observation's arrays for `state`: the concept's features, then any extra world fields."""
+    """The observation's arrays for `state`: the concept's features, then the flat world state if
+    this task exposes it."""
     features = self._definition.features(state, self._context)
-    for name in self._extra:
-      features[name] = getattr(state, name)
+    if self._observe_world_state:
+      features[world_module.WORLD_STATE_KEY] = world_module.flatten_world_state(state)
     return features
 
   def get_reward(self, physics):

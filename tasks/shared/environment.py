@@ -17,6 +17,7 @@ from dm_control.composer import observation
 from dm_control.composer.environment import _callable_is_trivial  # pylint: disable=protected-access
 from dm_control.rl import control
 import dm_env
+import mujoco
 from dm_env import specs
 import numpy as np
 
@@ -48,6 +49,27 @@ class FastEnvironment(composer.Environment):
                 or hooks._before_substep.entity_hooks or hooks._before_substep.extra_hooks  # pylint: disable=protected-access
                 or hooks._after_substep.entity_hooks or hooks._after_substep.extra_hooks)  # pylint: disable=protected-access
 
+  def _step_physics(self):
+    """`physics.step(n_sub_steps)` without its context manager: the same MuJoCo calls and check.
+
+    Like dm_control's legacy step it finishes the step mj_step1 began, takes the rest with mj_step,
+    and ends with mj_step1 so that positions, contacts and sensors match the new state.
+    """
+    physics = self._physics
+    model, data = physics.model.ptr, physics.data.ptr
+    if not physics.legacy_step or model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:
+      physics.step(self._n_sub_steps)
+      return
+    warnings_before = data.warning.number.copy()
+    mujoco.mj_step2(model, data)
+    if self._n_sub_steps > 1:
+      mujoco.mj_step(model, data, self._n_sub_steps - 1)
+    mujoco.mj_step1(model, data)
+    new_warnings = data.warning.number > warnings_before
+    if new_warnings.any():
+      names = np.compress(new_warnings, list(mujoco.mjtWarning.__members__))
+      raise control.PhysicsError(f'Physics state is invalid. Warning(s) raised: {", ".join(names)}')
+
   def step(self, action):
     """Updates the environment using the action and returns a `TimeStep`."""
     if self._reset_next_step:
@@ -59,7 +81,7 @@ class FastEnvironment(composer.Environment):
     physics_is_divergent = False
     try:
       if self._step_in_one_call:
-        self._physics.step(self._n_sub_steps)
+        self._step_physics()
       else:
         for i in range(self._n_sub_steps):
           self._substep(action)

@@ -42,17 +42,27 @@ class ArmPoser:
     self._world = world
     self._scratch = None
 
-  def solve(self, physics, pinch_pos, pinch_quat) -> np.ndarray:
-    """Six arm joint angles that put the pinch site at `pinch_pos` with orientation `pinch_quat`."""
+  def solve(self, physics, pinch_pos, pinch_quat, start_qpos=None, num_joints=None) -> np.ndarray:
+    """Six arm joint angles that put the pinch site at `pinch_pos` with orientation `pinch_quat`.
+
+    Args:
+      physics: the physics whose state (props, fingers) the solve starts from.
+      pinch_pos, pinch_quat: the target; `pinch_quat` None leaves the orientation free.
+      start_qpos: six arm joint angles to start from; the home pose by default.
+      num_joints: solve with only the first `num_joints` arm joints (Lift moves joints 1-3); the
+        others keep their `start_qpos` angles.
+    """
     if self._scratch is None:
       self._scratch = physics.copy(share_model=True)
     scratch = self._scratch
     indices = self._world.indices
     scratch.data.qpos[:] = physics.data.qpos
-    scratch.data.qpos[indices['qpos'][:constants.NUM_ARM_JOINTS]] = constants.HOME_ARM_QPOS
+    scratch.data.qpos[indices['qpos'][:constants.NUM_ARM_JOINTS]] = (
+        constants.HOME_ARM_QPOS if start_qpos is None else start_qpos)
+    joint_names = self._world.joint_names[:num_joints]
     result = inverse_kinematics.qpos_from_site_pose(
         scratch, self._world.hand.pinch_site.full_identifier, target_pos=pinch_pos,
-        target_quat=pinch_quat, joint_names=self._world.joint_names, tol=_IK_TOLERANCE,
+        target_quat=pinch_quat, joint_names=joint_names, tol=_IK_TOLERANCE,
         max_steps=_IK_MAX_STEPS, inplace=True)
     if not result.success:
       raise composer.EpisodeInitializationError(

@@ -50,14 +50,29 @@ _PAIR_CODES = np.array([a * _NUM_KINDS + b for a, b in _CONTACT_PAIRS])
 _PAIR_CODES_SWAPPED = np.array([b * _NUM_KINDS + a for a, b in _CONTACT_PAIRS])
 
 
+WORLD_STATE_SIZE = sum(WORLD_STATE_SIZES.values())
+WORLD_STATE_KEY = 'world_state'  # The full-task observation's entry holding the flat snapshot.
+_SPLITS = np.cumsum(list(WORLD_STATE_SIZES.values()))[:-1]
+
+
+def flatten_world_state(state: WorldState) -> np.ndarray:
+  """The snapshot as one vector, its fields in `WORLD_STATE_SIZES` order."""
+  return np.concatenate(state)
+
+
+def unflatten_world_state(vector: np.ndarray) -> WorldState:
+  vector = np.asarray(vector, dtype=np.float64)
+  if vector.shape != (WORLD_STATE_SIZE,):
+    raise ValueError(f'a flat world state has shape ({WORLD_STATE_SIZE},), got {vector.shape}')
+  return WorldState(*np.split(vector, _SPLITS))
+
+
 def world_state_from_observation(observation) -> WorldState:
-  """Rebuilds the snapshot from an observation that carries every `WorldState` field by name."""
-  missing = [name for name in WorldState._fields if name not in observation]
-  if missing:
-    raise KeyError(f'observation lacks the world-state fields {missing}; only the grasp_and_stack '
-                   f'task exposes the whole world state')
-  return WorldState(**{name: np.asarray(observation[name], dtype=np.float64).reshape(-1)
-                       for name in WorldState._fields})
+  """Rebuilds the snapshot from a grasp_and_stack observation's `world_state` entry."""
+  if WORLD_STATE_KEY not in observation:
+    raise KeyError(f'observation lacks {WORLD_STATE_KEY!r} (it has {sorted(observation)}); only the '
+                   f'grasp_and_stack task exposes the whole world state')
+  return unflatten_world_state(observation[WORLD_STATE_KEY])
 
 
 class World:
@@ -98,12 +113,14 @@ class World:
         qvel=np.array([model.jnt_dofadr[physics.bind(j).element_id] for j in self.joints]),
         ctrl=np.array([physics.bind(a).element_id for a in self.actuators]),
         pinch=physics.bind(self.hand.pinch_site).element_id,
-        tips=[physics.bind(self.hand.mjcf_model.find('body', f'b_finger_tip_{i}')).element_id
-              for i in (1, 2, 3)],
-        prism_body=physics.bind(self.prism.body).element_id,
-        cube_body=physics.bind(self.cube.body).element_id,
-        prism_bottom=physics.bind(self.prism.bottom_site).element_id,
-        cube_top=physics.bind(self.cube.top_site).element_id,
+        # Bodies read for positions: the three fingertips, the prism, the cube.
+        bodies=np.array([physics.bind(self.hand.mjcf_model.find('body', f'b_finger_tip_{i}')).element_id
+                         for i in (1, 2, 3)] + [physics.bind(self.prism.body).element_id,
+                                                physics.bind(self.cube.body).element_id]),
+        # Sites read for positions: the pinch site, the prism's bottom, the cube's top.
+        sites=np.array([physics.bind(self.hand.pinch_site).element_id,
+                        physics.bind(self.prism.bottom_site).element_id,
+                        physics.bind(self.cube.top_site).element_id]),
         geom_kind=geom_kind,
         prism_qpos=model.jnt_qposadr[physics.bind(self.prism_joint).element_id],
         cube_qpos=model.jnt_qposadr[physics.bind(self.cube_joint).element_id],
@@ -129,21 +146,26 @@ class World:
       contacts = (present[_PAIR_CODES] | present[_PAIR_CODES_SWAPPED]).astype(np.float64)
     else:
       contacts = np.zeros(len(_CONTACT_PAIRS))
-    tips = data.xpos[idx['tips']]
+    # One gather per MuJoCo array; the fields are rows of these fresh copies.
+    bodies = idx['bodies']
+    body_pos = data.xpos[bodies]
+    prop_quat = data.xquat[bodies[3:]]
+    prop_xmat = data.xmat[bodies[3:]]
+    site_pos = data.site_xpos[idx['sites']]
     return WorldState(
-        joint_pos=data.qpos[idx['qpos']].copy(),
-        joint_vel=data.qvel[idx['qvel']].copy(),
-        pinch_pos=data.site_xpos[idx['pinch']].copy(),
+        joint_pos=data.qpos[idx['qpos']],
+        joint_vel=data.qvel[idx['qvel']],
+        pinch_pos=site_pos[0],
         pinch_xmat=data.site_xmat[idx['pinch']].copy(),
-        thumb_tip_pos=tips[0],
-        finger_2_tip_pos=tips[1],
-        finger_3_tip_pos=tips[2],
-        prism_pos=data.xpos[idx['prism_body']].copy(),
-        prism_quat=data.xquat[idx['prism_body']].copy(),
-        prism_xmat=data.xmat[idx['prism_body']].copy(),
-        prism_bottom_pos=data.site_xpos[idx['prism_bottom']].copy(),
-        cube_pos=data.xpos[idx['cube_body']].copy(),
-        cube_quat=data.xquat[idx['cube_body']].copy(),
-        cube_xmat=data.xmat[idx['cube_body']].copy(),
-        cube_top_pos=data.site_xpos[idx['cube_top']].copy(),
+        thumb_tip_pos=body_pos[0],
+        finger_2_tip_pos=body_pos[1],
+        finger_3_tip_pos=body_pos[2],
+        prism_pos=body_pos[3],
+        prism_quat=prop_quat[0],
+        prism_xmat=prop_xmat[0],
+        prism_bottom_pos=site_pos[1],
+        cube_pos=body_pos[4],
+        cube_quat=prop_quat[1],
+        cube_xmat=prop_xmat[1],
+        cube_top_pos=site_pos[2],
         contacts=contacts)
