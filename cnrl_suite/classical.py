@@ -14,6 +14,7 @@ import dataclasses
 import functools
 import math
 
+from absl import logging as absl_logging
 from dm_control import mjcf
 import numpy as np
 
@@ -47,8 +48,15 @@ class Kinematics:
     self.solves += 1
     quat = None if yaw is None else initializers.pinch_down_quat(yaw)
     self.physics.data.qpos[self.world.indices['qpos']] = world.joint_pos
-    return self._poser.solve(self.physics, np.asarray(pinch_pos), quat, start_qpos=world.joint_pos[_ARM],
-                             num_joints=num_joints)
+    # An unreachable target is normal here (the controller servos towards the closest pose), so
+    # dm_control's "failed to converge" warning is silenced for the call.
+    verbosity = absl_logging.get_verbosity()
+    absl_logging.set_verbosity(absl_logging.ERROR)
+    try:
+      return self._poser.solve(self.physics, np.asarray(pinch_pos), quat, start_qpos=world.joint_pos[_ARM],
+                               num_joints=num_joints, require_success=False)
+    finally:
+      absl_logging.set_verbosity(verbosity)
 
 
 @functools.lru_cache(maxsize=1)

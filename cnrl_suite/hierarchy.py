@@ -58,7 +58,7 @@ class Termination:
 class StepRecord:
   """What the trace keeps of one environment step."""
   step: int
-  sim_time: float
+  sim_time: float  # Seconds since the episode began.
   path: Tuple[str, ...]  # Active concepts, root first.
   action: np.ndarray  # The nine joint velocities sent.
   rewards: Dict[str, float]  # Each active selector's reward for this step.
@@ -105,11 +105,13 @@ class HierarchicalLoop:
     self.decision_log: List[Decision] = []
     self._episode_over = True
     self._ended = []  # Names of activations that ended during the latest advance.
+    self.last_terminations: List[Termination] = []  # Every end during the latest advance.
 
   # Episode control.
   def reset(self):
     """Starts an episode: resets the environment and activates the root."""
     self._timestep = self.environment.reset()
+    self._start_time = float(self.environment.physics.data.time)  # Resets settle for a few ms.
     self.world = world_module.world_state_from_observation(self._timestep.observation)
     root = self.network[self.network.root]
     self._stack = [Activation(root, root.begin(self.world), start_step=0)]
@@ -148,8 +150,16 @@ class HierarchicalLoop:
     node = activation.node
     if node.invalid_child == 'noop':
       return np.ones(node.num_children, dtype=np.float32)
-    return np.array([self.network[c].validity.can_start(self.world) for c in node.children],
-                    dtype=np.float32)
+    return np.array([self.can_start(self.network[c]) for c in node.children], dtype=np.float32)
+
+  def can_start(self, node) -> bool:
+    """Whether `node` may start now: inside its validity region and short of its goal, and, for a
+    selector, with some child that may start (else it would end at once, taking no step)."""
+    if not node.validity.can_start(self.world):
+      return False
+    if node.is_selector and node.invalid_child == 'mask':
+      return any(self.can_start(self.network[c]) for c in node.children)
+    return True
 
   def selector_state(self, activation: Activation) -> np.ndarray:
     return activation.node.state(self.world, activation.context)
@@ -177,19 +187,24 @@ class HierarchicalLoop:
     if self.keep_trace:
       self.decision_log.append(decision)
     self._write(kind='decision', decision=decision, path=self.active_path)
-    outside = node.invalid_child == 'noop' and not child.validity.can_start(self.world)
+    outside = node.invalid_child == 'noop' and not self.can_start(child)
     self._stack.append(Activation(child, child.begin(self.world), start_step=self._episode_step,
                                   outside_region=outside))
     self._count_activation(child.name)
 
-  def advance(self, stop_at: Optional[str] = None) -> str:
+  def advance(self, stop_at: Optional[str] = None, max_steps: Optional[int] = None) -> str:
     """Runs the network until `stop_at` (a selector's name) must decide, or the episode ends.
 
     Selectors other than `stop_at` decide with their own policies. Returns 'decision' when `stop_at`
-    waits for a decision, 'ended' when an activation of `stop_at` has just ended, or 'episode_end'.
+    waits for a decision, 'ended' when an activation of `stop_at` has just ended, 'episode_end', or
+    'paused' after `max_steps` environment steps.
     """
     self._ended = []
+    self.last_terminations = []
+    steps = 0
     while True:
+      if max_steps is not None and steps >= max_steps and not self._episode_over:
+        return 'paused'
       if self._episode_over:
         return 'episode_end'
       top = self.pending_selector()
@@ -206,6 +221,7 @@ class HierarchicalLoop:
         self.decide(int(index), scores)
         continue
       self._env_step()
+      steps += 1
       if stop_at in self._ended:
         return 'ended'
 
@@ -254,9 +270,10 @@ class HierarchicalLoop:
           Outcome.SUCCESS if self._timestep.discount == 0 and env_reward > 0 else Outcome.TIME_LIMIT)
       root = self._stack[0]
       terminations.append(Termination(self._episode_step, root.node.name, self._outcome, root.steps))
+      self.last_terminations.append(terminations[-1])
       self._ended.append(root.node.name)
-    record = StepRecord(self._episode_step, float(self.environment.physics.data.time), path, action,
-                        rewards, terminations)
+    sim_time = float(self.environment.physics.data.time) - self._start_time
+    record = StepRecord(self._episode_step, sim_time, path, action, rewards, terminations)
     if self.keep_trace:
       self.trace.append(record)
     self._write(kind='step', record=record, world=self.world)
@@ -294,6 +311,7 @@ class HierarchicalLoop:
           activation.node.definition.succeeded(self.world, activation.context)) else reason
       ended.append(Termination(self._episode_step, activation.node.name, own, activation.steps))
       self._ended.append(activation.node.name)
+    self.last_terminations.extend(ended)
     del self._stack[depth:]
     if self._stack:
       self._stack[-1].child = None
@@ -362,13 +380,12 @@ class SelectorEnvironment(dm_env.Environment):
     if result == 'decision':
       return dm_env.transition(reward, self._observation(), discount)
     self._reset_next_step = True
-    observation = {'state': activation.node.state(self.loop.world, activation.context),
-                   'legal_actions': np.zeros(self._node.num_children, dtype=np.float32)}
-    ended = [t for t in (self.loop.trace[-1].terminations if self.loop.trace else [])
-             if t.concept == self.selector]
+    ended = [t for t in self.loop.last_terminations if t.concept == self.selector]
     reason = ended[-1].reason if ended else self.loop.outcome
-    if reason in (Outcome.TIME_LIMIT, None):
-      return dm_env.truncation(reward, observation, discount)
+    observation = {'state': activation.node.state(self.loop.world, activation.context),
+                   'legal_actions': self.loop.legal_actions(activation)}
+    if reason in (Outcome.TIME_LIMIT, None) and observation['legal_actions'].any():
+      return dm_env.truncation(reward, observation, discount)  # Bootstraps from the last state.
     return dm_env.termination(reward, observation)
 
   def observation_spec(self):

@@ -42,7 +42,8 @@ class ArmPoser:
     self._world = world
     self._scratch = None
 
-  def solve(self, physics, pinch_pos, pinch_quat, start_qpos=None, num_joints=None) -> np.ndarray:
+  def solve(self, physics, pinch_pos, pinch_quat, start_qpos=None, num_joints=None,
+            require_success=True) -> np.ndarray:
     """Six arm joint angles that put the pinch site at `pinch_pos` with orientation `pinch_quat`.
 
     Args:
@@ -51,6 +52,8 @@ class ArmPoser:
       start_qpos: six arm joint angles to start from; the home pose by default.
       num_joints: solve with only the first `num_joints` arm joints (Lift moves joints 1-3); the
         others keep their `start_qpos` angles.
+      require_success: raise `EpisodeInitializationError` (so composer redraws the start) if the
+        solve does not converge; controllers pass False and servo towards the best pose found.
     """
     if self._scratch is None:
       self._scratch = physics.copy(share_model=True)
@@ -64,7 +67,7 @@ class ArmPoser:
         scratch, self._world.hand.pinch_site.full_identifier, target_pos=pinch_pos,
         target_quat=pinch_quat, joint_names=joint_names, tol=_IK_TOLERANCE,
         max_steps=_IK_MAX_STEPS, inplace=True)
-    if not result.success:
+    if require_success and not result.success:
       raise composer.EpisodeInitializationError(
           f'IK did not reach pinch position {np.round(pinch_pos, 3)} (error {result.err_norm:.2g})')
     return result.qpos[indices['qpos'][:constants.NUM_ARM_JOINTS]].copy()

@@ -158,5 +158,5 @@ def test_world_state_round_trips_through_the_full_observation():
   rebuilt = world_module.world_state_from_observation(timestep.observation)
   for name in world_module.WorldState._fields:
     np.testing.assert_array_equal(getattr(rebuilt, name), getattr(env.task.world_state, name))
-  with pytest.raises(KeyError, match='lacks the world-state fields'):
+  with pytest.raises(KeyError, match="lacks 'world_state'"):
     world_module.world_state_from_observation(tasks.load('orient', seed=0).reset().observation)
