@@ -2,24 +2,24 @@
 
 
 class ConceptNetworkError(ValueError):
-  """A concept network that cannot run as built."""
+    """A concept network that cannot run as built."""
 
 
 class CycleError(ConceptNetworkError):
-  pass
+    pass
 
 
 class MissingChildError(ConceptNetworkError):
-  pass
+    pass
 
 
 class DuplicateNameError(ConceptNetworkError):
-  pass
+    pass
 
 
 class SpecMismatchError(ConceptNetworkError):
-  pass
+    pass
 
 
 class UnknownConceptError(ConceptNetworkError, KeyError):
-  pass
+    pass

@@ -22,64 +22,64 @@ WEIGHTS_DIR = os.environ.get('CNRL_WEIGHTS_DIR', os.path.join(assets.ASSETS_DIR,
 
 
 class DQNSelectorPolicy:
-  """A selector policy acting greedily (or epsilon-greedily) on a DQN's Q-values, legal children only."""
+    """A selector policy acting greedily (or epsilon-greedily) on a DQN's Q-values, legal children only."""
 
-  def __init__(self, agent, epsilon: float = 0.0, seed: int = 0):
-    self._agent = agent
-    self._actor = agent.evaluation_actor(seed=seed)
-    self._epsilon = epsilon
-    self._rng = np.random.default_rng(seed)
-    self.num_actions = agent.num_actions
+    def __init__(self, agent, epsilon: float = 0.0, seed: int = 0):
+        self._agent = agent
+        self._actor = agent.evaluation_actor(seed=seed)
+        self._epsilon = epsilon
+        self._rng = np.random.default_rng(seed)
+        self.num_actions = agent.num_actions
 
-  def refresh(self):
-    """Copies the agent's latest parameters (call after training updates)."""
-    self._actor.update()
+    def refresh(self):
+        """Copies the agent's latest parameters (call after training updates)."""
+        self._actor.update()
 
-  def select(self, state, legal_actions, world=None):
-    del world  # Unused.
-    observation = {'state': state, 'legal_actions': legal_actions}
-    q_values = self._actor.q_values(observation)
-    choice = dqn_actor.epsilon_greedy(q_values, legal_actions, self._epsilon, self._rng)
-    return choice, q_values
+    def select(self, state, legal_actions, world=None):
+        del world  # Unused.
+        observation = {'state': state, 'legal_actions': legal_actions}
+        q_values = self._actor.q_values(observation)
+        choice = dqn_actor.epsilon_greedy(q_values, legal_actions, self._epsilon, self._rng)
+        return choice, q_values
 
 
 class TRPOConceptPolicy:
-  """A TRPO policy's mean action, from a checkpoint, for a concept's state vector."""
+    """A TRPO policy's mean action, from a checkpoint, for a concept's state vector."""
 
-  def __init__(self, actor, observation_size: int, action_spec):
-    self._actor = actor
-    self.observation_spec = specs.Array((observation_size,), np.float64, 'state')
-    self.action_spec = action_spec
+    def __init__(self, actor, observation_size: int, action_spec):
+        self._actor = actor
+        self.observation_spec = specs.Array((observation_size,), np.float64, 'state')
+        self.action_spec = action_spec
 
-  def reset(self, world):
-    del world  # Unused: the policy is memoryless.
+    def reset(self, world):
+        del world  # Unused: the policy is memoryless.
 
-  def __call__(self, state):
-    return self._actor.select_action(state)
+    def __call__(self, state):
+        return self._actor.select_action(state)
 
 
 def load_trpo_policy(path: str, definition) -> TRPOConceptPolicy:
-  """The deterministic policy of a TRPO checkpoint trained in `definition`'s task."""
-  import tasks  # pylint: disable=g-import-not-at-top
-  import functools  # pylint: disable=g-import-not-at-top
-  agent = trpo_agent.TRPO.from_checkpoint(path, functools.partial(tasks.load, definition.name),
-                                          num_workers=0)
-  try:
-    actor = agent.actor(deterministic=True)
-  finally:
-    agent.close()
-  size = sum(definition.feature_sizes().values())
-  return TRPOConceptPolicy(actor, size, definition.action_spec())
+    """The deterministic policy of a TRPO checkpoint trained in `definition`'s task."""
+    import tasks  # pylint: disable=g-import-not-at-top
+    import functools  # pylint: disable=g-import-not-at-top
+    agent = trpo_agent.TRPO.from_checkpoint(path, functools.partial(tasks.load, definition.name),
+                                            num_workers=0)
+    try:
+        actor = agent.actor(deterministic=True)
+    finally:
+        agent.close()
+    size = sum(definition.feature_sizes().values())
+    return TRPOConceptPolicy(actor, size, definition.action_spec())
 
 
 def learned_control_concepts(weights_dir: str = WEIGHTS_DIR):
-  """Orient, Lift and Stack with the TRPO weights shipped in `assets/weights/`."""
-  out = []
-  for definition in (orient.OrientConcept(), lift.LiftConcept(), stack.StackConcept()):
-    path = os.path.join(weights_dir, f'{definition.name}.npz')
-    if not os.path.exists(path):
-      raise FileNotFoundError(
-          f'no trained weights for concept {definition.name!r} at {path}; train them with '
-          f'`python -m launch.train_concept --concept {definition.name}` or use --concepts scripted')
-    out.append(concepts.ControlConcept(definition, load_trpo_policy(path, definition), kind='learned'))
-  return out
+    """Orient, Lift and Stack with the TRPO weights shipped in `assets/weights/`."""
+    out = []
+    for definition in (orient.OrientConcept(), lift.LiftConcept(), stack.StackConcept()):
+        path = os.path.join(weights_dir, f'{definition.name}.npz')
+        if not os.path.exists(path):
+            raise FileNotFoundError(
+                f'no trained weights for concept {definition.name!r} at {path}; train them with '
+                f'`python -m launch.train_concept --concept {definition.name}` or use --concepts scripted')
+        out.append(concepts.ControlConcept(definition, load_trpo_policy(path, definition), kind='learned'))
+    return out

@@ -27,120 +27,120 @@ _NEAR_PRISM = 0.12  # Pinch point to prism within which the rules grasp rather t
 
 
 def staging_concepts():
-  """Staging-1 and Staging-2: classical IK concepts in every network."""
-  return [
-      concepts.ControlConcept(classical.Staging1Concept(), classical.Staging1Controller(),
-                              state_transform=transforms.world_passthrough('staging_1'),
-                              kind='classical'),
-      concepts.ControlConcept(classical.Staging2Concept(), classical.Staging2Controller(),
-                              state_transform=transforms.world_passthrough('staging_2'),
-                              kind='classical'),
-  ]
+    """Staging-1 and Staging-2: classical IK concepts in every network."""
+    return [
+        concepts.ControlConcept(classical.Staging1Concept(), classical.Staging1Controller(),
+                                state_transform=transforms.world_passthrough('staging_1'),
+                                kind='classical'),
+        concepts.ControlConcept(classical.Staging2Concept(), classical.Staging2Controller(),
+                                state_transform=transforms.world_passthrough('staging_2'),
+                                kind='classical'),
+    ]
 
 
 def scripted_control_concepts():
-  """Orient, Lift and Stack with IK-scripted policies over their own definitions."""
-  return [
-      concepts.ControlConcept(orient.OrientConcept(), classical.ScriptedOrient(),
-                              state_transform=transforms.world_passthrough('orient'), kind='scripted'),
-      concepts.ControlConcept(lift.LiftConcept(), classical.ScriptedLift(),
-                              state_transform=transforms.world_passthrough('lift'), kind='scripted'),
-      concepts.ControlConcept(stack.StackConcept(), classical.ScriptedStack(),
-                              state_transform=transforms.world_passthrough('stack'), kind='scripted'),
-  ]
+    """Orient, Lift and Stack with IK-scripted policies over their own definitions."""
+    return [
+        concepts.ControlConcept(orient.OrientConcept(), classical.ScriptedOrient(),
+                                state_transform=transforms.world_passthrough('orient'), kind='scripted'),
+        concepts.ControlConcept(lift.LiftConcept(), classical.ScriptedLift(),
+                                state_transform=transforms.world_passthrough('lift'), kind='scripted'),
+        concepts.ControlConcept(stack.StackConcept(), classical.ScriptedStack(),
+                                state_transform=transforms.world_passthrough('stack'), kind='scripted'),
+    ]
 
 
 def control_concepts(source: str):
-  if source == 'scripted':
-    return scripted_control_concepts()
-  if source == 'learned':
-    from cnrl_suite import learned  # pylint: disable=g-import-not-at-top
-    return learned.learned_control_concepts()
-  raise ValueError(f'unknown concept source {source!r}; valid sources are {", ".join(CONCEPT_SOURCES)}')
+    if source == 'scripted':
+        return scripted_control_concepts()
+    if source == 'learned':
+        from cnrl_suite import learned  # pylint: disable=g-import-not-at-top
+        return learned.learned_control_concepts()
+    raise ValueError(f'unknown concept source {source!r}; valid sources are {", ".join(CONCEPT_SOURCES)}')
 
 
 def _first_legal(preferences, children, legal):
-  for name in preferences:
-    index = children.index(name)
-    if legal[index]:
-      return index
-  return int(np.flatnonzero(legal)[0])
+    for name in preferences:
+        index = children.index(name)
+        if legal[index]:
+            return index
+    return int(np.flatnonzero(legal)[0])
 
 
 def _lifted(world):
-  return _LIFT.succeeded(world, {})
+    return _LIFT.succeeded(world, {})
 
 
 def _stage_rule(children, grasp_names):
-  """Rule for a root selector: stage the hand, grasp, stage the prism, stack."""
-  def rule(world, legal):
-    if _lifted(world):
-      preferences = ('stack', 'staging_2') if _FULL.stage(world) == 3 else ('staging_2', 'stack')
-    elif classical.geometry.distance(world.pinch_pos, world.prism_pos) < _NEAR_PRISM:
-      preferences = grasp_names(world) + ('staging_1',)
-    else:
-      preferences = ('staging_1',) + grasp_names(world)
-    return _first_legal(preferences, children, legal)
-  return rule
+    """Rule for a root selector: stage the hand, grasp, stage the prism, stack."""
+    def rule(world, legal):
+        if _lifted(world):
+            preferences = ('stack', 'staging_2') if _FULL.stage(world) == 3 else ('staging_2', 'stack')
+        elif classical.geometry.distance(world.pinch_pos, world.prism_pos) < _NEAR_PRISM:
+            preferences = grasp_names(world) + ('staging_1',)
+        else:
+            preferences = ('staging_1',) + grasp_names(world)
+        return _first_legal(preferences, children, legal)
+    return rule
 
 
 def _grasp_order(world):
-  return ('lift', 'orient') if _ORIENT.succeeded(world, {}) else ('orient', 'lift')
+    return ('lift', 'orient') if _ORIENT.succeeded(world, {}) else ('orient', 'lift')
 
 
 def rule_selector(children, rule):
-  return concepts.RuleSelector(rule, len(children))
+    return concepts.RuleSelector(rule, len(children))
 
 
 def multilevel(concept_source: str = 'scripted', root_policy=None, grasp_policy=None,
                invalid_child: str = 'mask') -> network_module.ConceptNetwork:
-  """The paper's two-level network. Policies default to the fixed rules."""
-  grasp_policy = grasp_policy or rule_selector(
-      GRASP_CHILDREN, lambda world, legal: _first_legal(_grasp_order(world), GRASP_CHILDREN, legal))
-  root_policy = root_policy or rule_selector(
-      MULTILEVEL_CHILDREN, _stage_rule(MULTILEVEL_CHILDREN, lambda world: ('grasp',)))
-  nodes = [
-      concepts.SelectorConcept(grasp_and_stack.GraspAndStackConcept(), MULTILEVEL_CHILDREN, root_policy,
-                               invalid_child=invalid_child, state_transform=selector_state()),
-      concepts.SelectorConcept(grasp_module.GraspConcept(), GRASP_CHILDREN, grasp_policy,
-                               invalid_child=invalid_child),
-      *staging_concepts(),
-      *control_concepts(concept_source),
-  ]
-  return network_module.ConceptNetwork(ROOT, nodes)
+    """The paper's two-level network. Policies default to the fixed rules."""
+    grasp_policy = grasp_policy or rule_selector(
+        GRASP_CHILDREN, lambda world, legal: _first_legal(_grasp_order(world), GRASP_CHILDREN, legal))
+    root_policy = root_policy or rule_selector(
+        MULTILEVEL_CHILDREN, _stage_rule(MULTILEVEL_CHILDREN, lambda world: ('grasp',)))
+    nodes = [
+        concepts.SelectorConcept(grasp_and_stack.GraspAndStackConcept(), MULTILEVEL_CHILDREN, root_policy,
+                                 invalid_child=invalid_child, state_transform=selector_state()),
+        concepts.SelectorConcept(grasp_module.GraspConcept(), GRASP_CHILDREN, grasp_policy,
+                                 invalid_child=invalid_child),
+        *staging_concepts(),
+        *control_concepts(concept_source),
+    ]
+    return network_module.ConceptNetwork(ROOT, nodes)
 
 
 def flat(concept_source: str = 'scripted', root_policy=None,
          invalid_child: str = 'mask') -> network_module.ConceptNetwork:
-  """The paper's single-level network: one selector over all five control concepts."""
-  root_policy = root_policy or rule_selector(FLAT_CHILDREN, _stage_rule(FLAT_CHILDREN, _grasp_order))
-  nodes = [
-      concepts.SelectorConcept(grasp_and_stack.GraspAndStackConcept(), FLAT_CHILDREN, root_policy,
-                               invalid_child=invalid_child, state_transform=selector_state()),
-      *staging_concepts(),
-      *control_concepts(concept_source),
-  ]
-  return network_module.ConceptNetwork(ROOT, nodes)
+    """The paper's single-level network: one selector over all five control concepts."""
+    root_policy = root_policy or rule_selector(FLAT_CHILDREN, _stage_rule(FLAT_CHILDREN, _grasp_order))
+    nodes = [
+        concepts.SelectorConcept(grasp_and_stack.GraspAndStackConcept(), FLAT_CHILDREN, root_policy,
+                                 invalid_child=invalid_child, state_transform=selector_state()),
+        *staging_concepts(),
+        *control_concepts(concept_source),
+    ]
+    return network_module.ConceptNetwork(ROOT, nodes)
 
 
 def selector_state() -> transforms.Transformation:
-  """The root selector's state: Table 1's selector features only (11 numbers)."""
-  names = grasp_and_stack.SELECTOR_FEATURES
-  sizes = _FULL.feature_sizes()
-  size = sum(sizes[n] for n in names)
+    """The root selector's state: Table 1's selector features only (11 numbers)."""
+    names = grasp_and_stack.SELECTOR_FEATURES
+    sizes = _FULL.feature_sizes()
+    size = sum(sizes[n] for n in names)
 
-  def transform(world, context):
-    features = _FULL.features(world, context)
-    return np.concatenate([features[n] for n in names])
-  from dm_env import specs  # pylint: disable=g-import-not-at-top
-  return transforms.Transformation('selector_features', transform, transforms.WORLD_STATE_SPEC,
-                                   specs.Array((size,), np.float64, 'selector_features'))
+    def transform(world, context):
+        features = _FULL.features(world, context)
+        return np.concatenate([features[n] for n in names])
+    from dm_env import specs  # pylint: disable=g-import-not-at-top
+    return transforms.Transformation('selector_features', transform, transforms.WORLD_STATE_SPEC,
+                                     specs.Array((size,), np.float64, 'selector_features'))
 
 
 def build(name: str, concept_source: str = 'scripted', **kwargs) -> network_module.ConceptNetwork:
-  """`flat` or `multilevel` by name."""
-  if name == 'flat':
-    return flat(concept_source, **kwargs)
-  if name == 'multilevel':
-    return multilevel(concept_source, **kwargs)
-  raise ValueError(f'unknown network {name!r}; valid networks are {", ".join(NETWORKS)}')
+    """`flat` or `multilevel` by name."""
+    if name == 'flat':
+        return flat(concept_source, **kwargs)
+    if name == 'multilevel':
+        return multilevel(concept_source, **kwargs)
+    raise ValueError(f'unknown network {name!r}; valid networks are {", ".join(NETWORKS)}')

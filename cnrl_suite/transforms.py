@@ -23,57 +23,57 @@ JOINT_VELOCITIES_SPEC = specs.Array(shape=(constants.NUM_JOINTS,), dtype=np.floa
 
 
 def specs_compatible(produced, expected) -> bool:
-  """Whether a value of spec `produced` can be fed where `expected` is wanted (shape and dtype)."""
-  return (tuple(produced.shape) == tuple(expected.shape)
-          and np.dtype(produced.dtype) == np.dtype(expected.dtype))
+    """Whether a value of spec `produced` can be fed where `expected` is wanted (shape and dtype)."""
+    return (tuple(produced.shape) == tuple(expected.shape)
+            and np.dtype(produced.dtype) == np.dtype(expected.dtype))
 
 
 def describe(spec) -> str:
-  return f'{spec.name or "array"}{tuple(spec.shape)} {np.dtype(spec.dtype).name}'
+    return f'{spec.name or "array"}{tuple(spec.shape)} {np.dtype(spec.dtype).name}'
 
 
 class Transformation:
-  """A named function from one spec to another."""
+    """A named function from one spec to another."""
 
-  def __init__(self, name: str, function: Callable[..., Any], input_spec, output_spec):
-    self.name = name
-    self._function = function
-    self.input_spec = input_spec
-    self.output_spec = output_spec
+    def __init__(self, name: str, function: Callable[..., Any], input_spec, output_spec):
+        self.name = name
+        self._function = function
+        self.input_spec = input_spec
+        self.output_spec = output_spec
 
-  def __call__(self, *args):
-    return self._function(*args)
+    def __call__(self, *args):
+        return self._function(*args)
 
-  def then(self, other: 'Transformation') -> 'Transformation':
-    """This transform followed by `other`; raises SpecMismatchError if they do not fit."""
-    if not specs_compatible(self.output_spec, other.input_spec):
-      raise errors.SpecMismatchError(
-          f'transform {self.name!r} produces {describe(self.output_spec)} but {other.name!r} expects '
-          f'{describe(other.input_spec)}')
-    first, second = self._function, other._function
-    return Transformation(f'{self.name}>{other.name}', lambda *args: second(first(*args)),
-                          self.input_spec, other.output_spec)
+    def then(self, other: 'Transformation') -> 'Transformation':
+        """This transform followed by `other`; raises SpecMismatchError if they do not fit."""
+        if not specs_compatible(self.output_spec, other.input_spec):
+            raise errors.SpecMismatchError(
+                f'transform {self.name!r} produces {describe(self.output_spec)} but {other.name!r} expects '
+                f'{describe(other.input_spec)}')
+        first, second = self._function, other._function
+        return Transformation(f'{self.name}>{other.name}', lambda *args: second(first(*args)),
+                              self.input_spec, other.output_spec)
 
-  def __repr__(self):
-    return f'Transformation({self.name!r}: {describe(self.input_spec)} -> {describe(self.output_spec)})'
+    def __repr__(self):
+        return f'Transformation({self.name!r}: {describe(self.input_spec)} -> {describe(self.output_spec)})'
 
 
 def concept_state(definition) -> Transformation:
-  """The hard-coded state transform of a concept definition: world state (and context) to its Table 1
-  vector."""
-  size = sum(definition.feature_sizes().values())
-  return Transformation(f'{definition.name}_state', definition.state, WORLD_STATE_SPEC,
-                        specs.Array((size,), np.float64, f'{definition.name}_state'))
+    """The hard-coded state transform of a concept definition: world state (and context) to its Table 1
+    vector."""
+    size = sum(definition.feature_sizes().values())
+    return Transformation(f'{definition.name}_state', definition.state, WORLD_STATE_SPEC,
+                          specs.Array((size,), np.float64, f'{definition.name}_state'))
 
 
 def concept_action(definition) -> Transformation:
-  """The hard-coded action transform of a concept definition: its Table 2 action to nine velocities,
-  adding the joints it does not command."""
-  return Transformation(f'{definition.name}_action', definition.joint_velocities,
-                        definition.action_spec(), JOINT_VELOCITIES_SPEC)
+    """The hard-coded action transform of a concept definition: its Table 2 action to nine velocities,
+    adding the joints it does not command."""
+    return Transformation(f'{definition.name}_action', definition.joint_velocities,
+                          definition.action_spec(), JOINT_VELOCITIES_SPEC)
 
 
 def world_passthrough(name: str) -> Transformation:
-  """Hands the whole world state to a controller that computes from it (classical concepts)."""
-  return Transformation(f'{name}_world', lambda world, context: world, WORLD_STATE_SPEC,
-                        WORLD_STATE_SPEC)
+    """Hands the whole world state to a controller that computes from it (classical concepts)."""
+    return Transformation(f'{name}_world', lambda world, context: world, WORLD_STATE_SPEC,
+                          WORLD_STATE_SPEC)

@@ -21,67 +21,67 @@ import tasks
 
 
 def root_policy_from_checkpoint(path, network_name, concept_source, invalid_child):
-  """The greedy DQN policy of a `train_selector` checkpoint, for the root of `network_name`."""
-  from agents.dqn import agent as dqn_agent  # pylint: disable=g-import-not-at-top
-  from cnrl_suite import learned  # pylint: disable=g-import-not-at-top
-  network = library.build(network_name, concept_source, invalid_child=invalid_child)
-  spec_env = hierarchy.SelectorEnvironment(hierarchy.HierarchicalLoop(network, keep_trace=False))
-  return learned.DQNSelectorPolicy(dqn_agent.DQN.from_checkpoint(path, spec_env))
+    """The greedy DQN policy of a `train_selector` checkpoint, for the root of `network_name`."""
+    from agents.dqn import agent as dqn_agent  # pylint: disable=g-import-not-at-top
+    from cnrl_suite import learned  # pylint: disable=g-import-not-at-top
+    network = library.build(network_name, concept_source, invalid_child=invalid_child)
+    spec_env = hierarchy.SelectorEnvironment(hierarchy.HierarchicalLoop(network, keep_trace=False))
+    return learned.DQNSelectorPolicy(dqn_agent.DQN.from_checkpoint(path, spec_env))
 
 
 def evaluate(network_name, concept_source, episodes, seed, root_policy=None, invalid_child='mask',
              progress=True):
-  kwargs = {} if root_policy is None else {'root_policy': root_policy}
-  network = library.build(network_name, concept_source, invalid_child=invalid_child, **kwargs)
-  loop = hierarchy.HierarchicalLoop(network, tasks.load('grasp_and_stack', seed=seed), keep_trace=False)
-  failures = collections.Counter()
-  activations, concept_steps = collections.Counter(), collections.Counter()
-  successes = 0
-  start = time.perf_counter()
-  for _ in tqdm.trange(episodes, desc=f'evaluate {network_name}', disable=not progress):
-    summary = loop.run_episode()
-    successes += summary.success
-    if not summary.success:
-      failures[summary.outcome.value] += 1
-    activations.update(summary.activations)
-    concept_steps.update(summary.concept_steps)
-  seconds = time.perf_counter() - start
-  return dict(network=network_name, concepts=concept_source, seed=seed, invalid_child=invalid_child,
-              episodes=episodes, successes=successes, success_rate=successes / episodes,
-              env_steps=loop.env_steps, failures=dict(failures), activations=dict(activations),
-              concept_steps=dict(concept_steps), decisions=dict(loop.decisions),
-              steps_per_second=loop.env_steps / seconds, wall_seconds=seconds)
+    kwargs = {} if root_policy is None else {'root_policy': root_policy}
+    network = library.build(network_name, concept_source, invalid_child=invalid_child, **kwargs)
+    loop = hierarchy.HierarchicalLoop(network, tasks.load('grasp_and_stack', seed=seed), keep_trace=False)
+    failures = collections.Counter()
+    activations, concept_steps = collections.Counter(), collections.Counter()
+    successes = 0
+    start = time.perf_counter()
+    for _ in tqdm.trange(episodes, desc=f'evaluate {network_name}', disable=not progress):
+        summary = loop.run_episode()
+        successes += summary.success
+        if not summary.success:
+            failures[summary.outcome.value] += 1
+        activations.update(summary.activations)
+        concept_steps.update(summary.concept_steps)
+    seconds = time.perf_counter() - start
+    return dict(network=network_name, concepts=concept_source, seed=seed, invalid_child=invalid_child,
+                episodes=episodes, successes=successes, success_rate=successes / episodes,
+                env_steps=loop.env_steps, failures=dict(failures), activations=dict(activations),
+                concept_steps=dict(concept_steps), decisions=dict(loop.decisions),
+                steps_per_second=loop.env_steps / seconds, wall_seconds=seconds)
 
 
 def main(argv=None):
-  parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-  parser.add_argument('--network', choices=library.NETWORKS, default='multilevel')
-  parser.add_argument('--concepts', choices=library.CONCEPT_SOURCES, default='scripted')
-  parser.add_argument('--episodes', type=int, default=100)
-  parser.add_argument('--seed', type=int, default=0)
-  parser.add_argument('--invalid-child', choices=('mask', 'noop'), default='mask')
-  parser.add_argument('--selector-checkpoint', default=None, help='DQN checkpoint for the root')
-  parser.add_argument('--json', default=None)
-  parser.add_argument('--no-progress', action='store_true')
-  args = parser.parse_args(argv)
-  if args.episodes <= 0:
-    parser.error('--episodes must be positive')
-  policy = None
-  if args.selector_checkpoint:
-    policy = root_policy_from_checkpoint(args.selector_checkpoint, args.network, args.concepts,
-                                         args.invalid_child)
-  result = evaluate(args.network, args.concepts, args.episodes, args.seed, policy, args.invalid_child,
-                    progress=not args.no_progress)
-  result['root_policy'] = args.selector_checkpoint or 'rule'
-  print(f'{result["successes"]}/{result["episodes"]} succeeded ({100 * result["success_rate"]:.1f}%), '
-        f'{result["env_steps"]} env steps, {result["steps_per_second"]:.0f} steps/s')
-  print(f'failures: {result["failures"] or "none"}')
-  print(f'activations: {result["activations"]}')
-  if args.json:
-    common.write_json_atomically(args.json, result)
-    print(f'wrote {args.json}')
-  return result
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--network', choices=library.NETWORKS, default='multilevel')
+    parser.add_argument('--concepts', choices=library.CONCEPT_SOURCES, default='scripted')
+    parser.add_argument('--episodes', type=int, default=100)
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--invalid-child', choices=('mask', 'noop'), default='mask')
+    parser.add_argument('--selector-checkpoint', default=None, help='DQN checkpoint for the root')
+    parser.add_argument('--json', default=None)
+    parser.add_argument('--no-progress', action='store_true')
+    args = parser.parse_args(argv)
+    if args.episodes <= 0:
+        parser.error('--episodes must be positive')
+    policy = None
+    if args.selector_checkpoint:
+        policy = root_policy_from_checkpoint(args.selector_checkpoint, args.network, args.concepts,
+                                             args.invalid_child)
+    result = evaluate(args.network, args.concepts, args.episodes, args.seed, policy, args.invalid_child,
+                      progress=not args.no_progress)
+    result['root_policy'] = args.selector_checkpoint or 'rule'
+    print(f'{result["successes"]}/{result["episodes"]} succeeded ({100 * result["success_rate"]:.1f}%), '
+          f'{result["env_steps"]} env steps, {result["steps_per_second"]:.0f} steps/s')
+    print(f'failures: {result["failures"] or "none"}')
+    print(f'activations: {result["activations"]}')
+    if args.json:
+        common.write_json_atomically(args.json, result)
+        print(f'wrote {args.json}')
+    return result
 
 
 if __name__ == '__main__':
-  main()
+    main()

@@ -25,52 +25,52 @@ from launch import train_selector  # pylint: disable=g-import-not-at-top
 
 
 def _default_concepts():
-  shipped = all(os.path.exists(os.path.join(learned.WEIGHTS_DIR, f'{n}.npz'))
-                for n in ('orient', 'lift', 'stack'))
-  return 'learned' if shipped else 'scripted'
+    shipped = all(os.path.exists(os.path.join(learned.WEIGHTS_DIR, f'{n}.npz'))
+                  for n in ('orient', 'lift', 'stack'))
+    return 'learned' if shipped else 'scripted'
 
 
 def main():
-  parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-  parser.add_argument('--out', default='outputs')
-  parser.add_argument('--concepts', choices=('scripted', 'learned'), default=None)
-  parser.add_argument('--max-env-steps', type=int, default=22_000)
-  parser.add_argument('--seed', type=int, default=0)
-  parser.add_argument('--bench-steps', type=int, default=3000)
-  args = parser.parse_args()
-  concepts = args.concepts or _default_concepts()
-  out = args.out
-  os.makedirs(out, exist_ok=True)
-  selector_dir = os.path.join(out, 'selector')
-  print(f'1/5 training the multilevel selector over {concepts} concepts ({args.max_env_steps} transitions)')
-  train_selector.main(['--network', 'multilevel', '--concepts', concepts, '--invalid-child', 'noop',
-                       '--max-env-steps', str(args.max_env_steps), '--seed', str(args.seed),
-                       '--out', selector_dir])
-  print('2/5 evaluating the trained network on 100 episodes')
-  evaluation_json = os.path.join(out, 'evaluation.json')
-  checkpoint = os.path.join(selector_dir, 'dqn.npz')
-  evaluate.main(['--network', 'multilevel', '--concepts', concepts, '--invalid-child', 'noop',
-                 '--episodes', '100', '--seed', str(args.seed + 1), '--selector-checkpoint', checkpoint,
-                 '--json', evaluation_json])
-  print('3/5 recording one episode')
-  recording = os.path.join(out, 'episode.rrd')
-  policy = evaluate.root_policy_from_checkpoint(checkpoint, 'multilevel', concepts, 'noop')
-  record.record('multilevel', concepts, args.seed + 2, recording, root_policy=policy,
-                invalid_child='noop')
-  print('4/5 benchmarking the environments')
-  bench_json = os.path.join(out, 'bench_env.json')
-  subprocess.run([sys.executable, '-m', 'launch.bench_env', '--steps', str(args.bench_steps),
-                  '--json', bench_json], check=True)
-  print('5/5 rendering start frames')
-  frames = render_frames.render_start_frames(os.path.join(out, 'frames'))
-  print('\noutputs:')
-  print(f'  learning curve:   {os.path.join(selector_dir, "learning_curve.png")}')
-  print(f'  training result:  {os.path.join(selector_dir, "result.json")}')
-  print(f'  evaluation:       {evaluation_json}')
-  print(f'  rerun recording:  {recording}  (open with `rerun {recording}`)')
-  print(f'  benchmark:        {bench_json}')
-  print(f'  rendered frames:  {os.path.dirname(frames[0])}/')
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--out', default='outputs')
+    parser.add_argument('--concepts', choices=('scripted', 'learned'), default=None)
+    parser.add_argument('--max-env-steps', type=int, default=22_000)
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--bench-steps', type=int, default=3000)
+    args = parser.parse_args()
+    concepts = args.concepts or _default_concepts()
+    out = args.out
+    os.makedirs(out, exist_ok=True)
+    selector_dir = os.path.join(out, 'selector')
+    print(f'1/5 training the multilevel selector over {concepts} concepts ({args.max_env_steps} transitions)')
+    train_selector.main(['--network', 'multilevel', '--concepts', concepts, '--invalid-child', 'noop',
+                         '--max-env-steps', str(args.max_env_steps), '--seed', str(args.seed),
+                         '--out', selector_dir])
+    print('2/5 evaluating the trained network on 100 episodes')
+    evaluation_json = os.path.join(out, 'evaluation.json')
+    checkpoint = os.path.join(selector_dir, 'dqn.npz')
+    evaluate.main(['--network', 'multilevel', '--concepts', concepts, '--invalid-child', 'noop',
+                   '--episodes', '100', '--seed', str(args.seed + 1), '--selector-checkpoint', checkpoint,
+                   '--json', evaluation_json])
+    print('3/5 recording one episode')
+    recording = os.path.join(out, 'episode.rrd')
+    policy = evaluate.root_policy_from_checkpoint(checkpoint, 'multilevel', concepts, 'noop')
+    record.record('multilevel', concepts, args.seed + 2, recording, root_policy=policy,
+                  invalid_child='noop')
+    print('4/5 benchmarking the environments')
+    bench_json = os.path.join(out, 'bench_env.json')
+    subprocess.run([sys.executable, '-m', 'launch.bench_env', '--steps', str(args.bench_steps),
+                    '--json', bench_json], check=True)
+    print('5/5 rendering start frames')
+    frames = render_frames.render_start_frames(os.path.join(out, 'frames'))
+    print('\noutputs:')
+    print(f'  learning curve:   {os.path.join(selector_dir, "learning_curve.png")}')
+    print(f'  training result:  {os.path.join(selector_dir, "result.json")}')
+    print(f'  evaluation:       {evaluation_json}')
+    print(f'  rerun recording:  {recording}  (open with `rerun {recording}`)')
+    print(f'  benchmark:        {bench_json}')
+    print(f'  rendered frames:  {os.path.dirname(frames[0])}/')
 
 
 if __name__ == '__main__':
-  main()
+    main()

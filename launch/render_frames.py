@@ -22,29 +22,29 @@ HEIGHT, WIDTH = 480, 640
 
 
 def render_start_frames(out_dir: str, seed: int = 0):
-  """Renders each task's first observation from each camera; returns the written paths."""
-  os.makedirs(out_dir, exist_ok=True)
-  paths = []
-  for name in tasks.TASKS:
-    env = tasks.load(name, seed=seed)
-    env.reset()
-    for camera in CAMERAS:
-      pixels = env.physics.render(height=HEIGHT, width=WIDTH, camera_id=camera)
-      path = os.path.join(out_dir, f'{name}_{camera}.png')
-      plt.imsave(path, pixels)
-      paths.append(path)
-    env.close()
-  return paths
+    """Renders each task's first observation from each camera; returns the written paths."""
+    os.makedirs(out_dir, exist_ok=True)
+    paths = []
+    for name in tasks.TASKS:
+        env = tasks.load(name, seed=seed)
+        env.reset()
+        for camera in CAMERAS:
+            pixels = env.physics.render(height=HEIGHT, width=WIDTH, camera_id=camera)
+            path = os.path.join(out_dir, f'{name}_{camera}.png')
+            plt.imsave(path, pixels)
+            paths.append(path)
+        env.close()
+    return paths
 
 
 def main():
-  parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-  parser.add_argument('--out', default='outputs/frames')
-  parser.add_argument('--seed', type=int, default=0)
-  args = parser.parse_args()
-  for path in render_start_frames(args.out, args.seed):
-    print(path)
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--out', default='outputs/frames')
+    parser.add_argument('--seed', type=int, default=0)
+    args = parser.parse_args()
+    for path in render_start_frames(args.out, args.seed):
+        print(path)
 
 
 if __name__ == '__main__':
-  main()
+    main()

@@ -31,122 +31,122 @@ _EVAL_SEED_OFFSET = 100_000
 
 
 def evaluate_policy(actor, concept, seed, episodes):
-  """(success rate, mean return, outcome counts) of `actor` without exploration."""
-  environment = tasks.load(concept, seed=seed)
-  successes, returns, outcomes = 0, [], {}
-  for _ in range(episodes):
-    timestep = environment.reset()
-    total = 0.0
-    while not timestep.last():
-      timestep = environment.step(actor.select_action(timestep.observation))
-      total += timestep.reward
-    outcome = environment.task.outcome
-    outcomes[outcome.value] = outcomes.get(outcome.value, 0) + 1
-    successes += outcome is concept_module.Outcome.SUCCESS
-    returns.append(total)
-  environment.close()
-  return successes / episodes, float(np.mean(returns)), outcomes
+    """(success rate, mean return, outcome counts) of `actor` without exploration."""
+    environment = tasks.load(concept, seed=seed)
+    successes, returns, outcomes = 0, [], {}
+    for _ in range(episodes):
+        timestep = environment.reset()
+        total = 0.0
+        while not timestep.last():
+            timestep = environment.step(actor.select_action(timestep.observation))
+            total += timestep.reward
+        outcome = environment.task.outcome
+        outcomes[outcome.value] = outcomes.get(outcome.value, 0) + 1
+        successes += outcome is concept_module.Outcome.SUCCESS
+        returns.append(total)
+    environment.close()
+    return successes / episodes, float(np.mean(returns)), outcomes
 
 
 def main(argv=None):
-  parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-  parser.add_argument('--concept', choices=CONCEPTS, required=True)
-  parser.add_argument('--steps', type=int, required=True, help='environment steps to train for')
-  parser.add_argument('--seed', type=int, default=0)
-  parser.add_argument('--out', required=True)
-  parser.add_argument('--workers', type=int, default=None, help='rollout processes (default: cores)')
-  parser.add_argument('--eval-every', type=int, default=25, help='updates between evaluations')
-  parser.add_argument('--eval-episodes', type=int, default=20)
-  parser.add_argument('--target-success', type=float, default=None,
-                      help='stop once an evaluation reaches this success rate')
-  parser.add_argument('--no-progress', action='store_true')
-  args = parser.parse_args(argv)
-  if args.steps <= 0:
-    parser.error('--steps must be positive')
-  os.makedirs(args.out, exist_ok=True)
-  checkpoint = os.path.join(args.out, 'trpo.npz')
-  best = os.path.join(args.out, 'best.npz')
-  progress_path = os.path.join(args.out, 'progress.json')
-  settings = dict(concept=args.concept, seed=args.seed)
-  factory = functools.partial(tasks.load, args.concept)
-  config = trpo_config.TRPOConfig()
-  progress = dict(settings=settings, updates=[], evaluations=[], wall_seconds=0.0, best_success=-1.0)
-  if os.path.exists(progress_path) and os.path.exists(checkpoint):
-    stored = common.read_json(progress_path)
-    if stored.get('settings') != settings:
-      parser.error(f'{args.out} holds a run with {stored.get("settings")}, not {settings}')
-    agent = trpo_agent.TRPO.from_checkpoint(checkpoint, factory, seed=args.seed, num_workers=args.workers)
-    progress = stored
-    print(f'resuming from {checkpoint}: {agent.num_steps} steps, {agent.num_updates} updates')
-  else:
-    agent = trpo_agent.TRPO(factory, config, seed=args.seed, num_workers=args.workers)
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--concept', choices=CONCEPTS, required=True)
+    parser.add_argument('--steps', type=int, required=True, help='environment steps to train for')
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--out', required=True)
+    parser.add_argument('--workers', type=int, default=None, help='rollout processes (default: cores)')
+    parser.add_argument('--eval-every', type=int, default=25, help='updates between evaluations')
+    parser.add_argument('--eval-episodes', type=int, default=20)
+    parser.add_argument('--target-success', type=float, default=None,
+                        help='stop once an evaluation reaches this success rate')
+    parser.add_argument('--no-progress', action='store_true')
+    args = parser.parse_args(argv)
+    if args.steps <= 0:
+        parser.error('--steps must be positive')
+    os.makedirs(args.out, exist_ok=True)
+    checkpoint = os.path.join(args.out, 'trpo.npz')
+    best = os.path.join(args.out, 'best.npz')
+    progress_path = os.path.join(args.out, 'progress.json')
+    settings = dict(concept=args.concept, seed=args.seed)
+    factory = functools.partial(tasks.load, args.concept)
+    config = trpo_config.TRPOConfig()
+    progress = dict(settings=settings, updates=[], evaluations=[], wall_seconds=0.0, best_success=-1.0)
+    if os.path.exists(progress_path) and os.path.exists(checkpoint):
+        stored = common.read_json(progress_path)
+        if stored.get('settings') != settings:
+            parser.error(f'{args.out} holds a run with {stored.get("settings")}, not {settings}')
+        agent = trpo_agent.TRPO.from_checkpoint(checkpoint, factory, seed=args.seed, num_workers=args.workers)
+        progress = stored
+        print(f'resuming from {checkpoint}: {agent.num_steps} steps, {agent.num_updates} updates')
+    else:
+        agent = trpo_agent.TRPO(factory, config, seed=args.seed, num_workers=args.workers)
 
-  def evaluate_and_save():
-    rate, mean_return, outcomes = evaluate_policy(
-        agent.actor(deterministic=True), args.concept,
-        args.seed + _EVAL_SEED_OFFSET + agent.num_updates, args.eval_episodes)
-    progress['evaluations'].append(dict(updates=agent.num_updates, env_steps=agent.num_steps,
-                                        success_rate=rate, mean_return=mean_return,
-                                        outcomes=str(outcomes)))
-    agent.save(checkpoint)
-    if rate > progress['best_success']:
-      progress['best_success'] = rate
-      agent.save(best)
+    def evaluate_and_save():
+        rate, mean_return, outcomes = evaluate_policy(
+            agent.actor(deterministic=True), args.concept,
+            args.seed + _EVAL_SEED_OFFSET + agent.num_updates, args.eval_episodes)
+        progress['evaluations'].append(dict(updates=agent.num_updates, env_steps=agent.num_steps,
+                                            success_rate=rate, mean_return=mean_return,
+                                            outcomes=str(outcomes)))
+        agent.save(checkpoint)
+        if rate > progress['best_success']:
+            progress['best_success'] = rate
+            agent.save(best)
+        common.write_json_atomically(progress_path, progress)
+        common.write_csv(os.path.join(args.out, 'metrics.csv'), progress['updates'])
+        common.write_csv(os.path.join(args.out, 'evaluations.csv'), progress['evaluations'])
+        return rate
+
+    start = time.perf_counter()
+    timing_before = dict(agent.timing)
+    bar = tqdm.tqdm(total=args.steps, initial=min(agent.num_steps, args.steps), unit='step',
+                    desc=f'TRPO {args.concept}', disable=args.no_progress)
+    try:
+        while agent.num_steps < args.steps:
+            metrics = agent.update()
+            bar.n = min(agent.num_steps, args.steps)
+            bar.refresh()
+            progress['updates'].append(dict(
+                updates=agent.num_updates, env_steps=agent.num_steps,
+                mean_episode_return=metrics['mean_episode_return'], episodes=len(metrics['episode_returns']),
+                mean_kl=float(metrics['mean_kl']), entropy=float(metrics['entropy']),
+                value_loss=float(metrics['value_loss'])))
+            if not math.isnan(metrics['mean_episode_return']):
+                bar.set_postfix(ret=f'{metrics["mean_episode_return"]:.1f}')
+            if agent.num_updates % args.eval_every == 0:
+                rate = evaluate_and_save()
+                bar.set_postfix(ret=f'{metrics["mean_episode_return"]:.1f}', success=f'{rate:.2f}')
+                if args.target_success is not None and rate >= args.target_success:
+                    break
+        bar.close()
+        if not progress['evaluations'] or progress['evaluations'][-1]['updates'] != agent.num_updates:
+            evaluate_and_save()
+    finally:
+        progress['wall_seconds'] += time.perf_counter() - start
+        timing = {k: agent.timing[k] - timing_before.get(k, 0.0) for k in agent.timing}
+        agent.close()
     common.write_json_atomically(progress_path, progress)
-    common.write_csv(os.path.join(args.out, 'metrics.csv'), progress['updates'])
-    common.write_csv(os.path.join(args.out, 'evaluations.csv'), progress['evaluations'])
-    return rate
-
-  start = time.perf_counter()
-  timing_before = dict(agent.timing)
-  bar = tqdm.tqdm(total=args.steps, initial=min(agent.num_steps, args.steps), unit='step',
-                  desc=f'TRPO {args.concept}', disable=args.no_progress)
-  try:
-    while agent.num_steps < args.steps:
-      metrics = agent.update()
-      bar.n = min(agent.num_steps, args.steps)
-      bar.refresh()
-      progress['updates'].append(dict(
-          updates=agent.num_updates, env_steps=agent.num_steps,
-          mean_episode_return=metrics['mean_episode_return'], episodes=len(metrics['episode_returns']),
-          mean_kl=float(metrics['mean_kl']), entropy=float(metrics['entropy']),
-          value_loss=float(metrics['value_loss'])))
-      if not math.isnan(metrics['mean_episode_return']):
-        bar.set_postfix(ret=f'{metrics["mean_episode_return"]:.1f}')
-      if agent.num_updates % args.eval_every == 0:
-        rate = evaluate_and_save()
-        bar.set_postfix(ret=f'{metrics["mean_episode_return"]:.1f}', success=f'{rate:.2f}')
-        if args.target_success is not None and rate >= args.target_success:
-          break
-    bar.close()
-    if not progress['evaluations'] or progress['evaluations'][-1]['updates'] != agent.num_updates:
-      evaluate_and_save()
-  finally:
-    progress['wall_seconds'] += time.perf_counter() - start
-    timing = {k: agent.timing[k] - timing_before.get(k, 0.0) for k in agent.timing}
-    agent.close()
-  common.write_json_atomically(progress_path, progress)
-  wall = max(time.perf_counter() - start, 1e-9)
-  agent_seconds = timing['learner_seconds'] + timing['actor_seconds']
-  evaluations = progress['evaluations']
-  result = dict(**settings, env_steps=agent.num_steps, updates=agent.num_updates,
-                final_success_rate=evaluations[-1]['success_rate'], best_success_rate=progress['best_success'],
-                agent_seconds=agent_seconds, environment_seconds=timing['environment_seconds'],
-                agent_share_of_wall_time=agent_seconds / wall, trpo_config=dataclasses.asdict(config))
-  common.write_json_atomically(os.path.join(args.out, 'result.json'), result)
-  updates = progress['updates']
-  common.plot_curve(os.path.join(args.out, 'learning_curve.png'), [u['env_steps'] for u in updates],
-                    {'mean training episode return': [u['mean_episode_return'] for u in updates]},
-                    'environment steps', f'TRPO {args.concept}, seed {args.seed}')
-  print(f'{args.concept}: {agent.num_steps} steps, final success {result["final_success_rate"]:.2f}, '
-        f'best {result["best_success_rate"]:.2f}')
-  print(f'agent share of wall time: {100 * result["agent_share_of_wall_time"]:.1f}% (learner '
-        f'{timing["learner_seconds"]:.1f} s, acting {timing["actor_seconds"]:.1f} s, environment '
-        f'{timing["environment_seconds"]:.1f} s)')
-  print(f'outputs: {args.out}/ (trpo.npz, best.npz, metrics.csv, evaluations.csv, learning_curve.png, '
-        f'result.json)')
-  return result
+    wall = max(time.perf_counter() - start, 1e-9)
+    agent_seconds = timing['learner_seconds'] + timing['actor_seconds']
+    evaluations = progress['evaluations']
+    result = dict(**settings, env_steps=agent.num_steps, updates=agent.num_updates,
+                  final_success_rate=evaluations[-1]['success_rate'], best_success_rate=progress['best_success'],
+                  agent_seconds=agent_seconds, environment_seconds=timing['environment_seconds'],
+                  agent_share_of_wall_time=agent_seconds / wall, trpo_config=dataclasses.asdict(config))
+    common.write_json_atomically(os.path.join(args.out, 'result.json'), result)
+    updates = progress['updates']
+    common.plot_curve(os.path.join(args.out, 'learning_curve.png'), [u['env_steps'] for u in updates],
+                      {'mean training episode return': [u['mean_episode_return'] for u in updates]},
+                      'environment steps', f'TRPO {args.concept}, seed {args.seed}')
+    print(f'{args.concept}: {agent.num_steps} steps, final success {result["final_success_rate"]:.2f}, '
+          f'best {result["best_success_rate"]:.2f}')
+    print(f'agent share of wall time: {100 * result["agent_share_of_wall_time"]:.1f}% (learner '
+          f'{timing["learner_seconds"]:.1f} s, acting {timing["actor_seconds"]:.1f} s, environment '
+          f'{timing["environment_seconds"]:.1f} s)')
+    print(f'outputs: {args.out}/ (trpo.npz, best.npz, metrics.csv, evaluations.csv, learning_curve.png, '
+          f'result.json)')
+    return result
 
 
 if __name__ == '__main__':
-  main()
+    main()

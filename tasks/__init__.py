@@ -23,38 +23,38 @@ TASKS = tuple(_REGISTRY)
 
 
 def make_config(name: str, **overrides):
-  """The frozen config of task `name` with `overrides` applied, rejecting unknown names and fields."""
-  if name not in _REGISTRY:
-    raise ValueError(f'unknown task {name!r}; valid tasks are {", ".join(TASKS)}')
-  config_class = _REGISTRY[name][0]
-  fields = {f.name for f in dataclasses.fields(config_class)}
-  unknown = sorted(set(overrides) - fields)
-  if unknown:
-    raise ValueError(f'unknown {config_class.__name__} fields {unknown}; valid fields are '
-                     f'{sorted(fields)}')
-  return config_class(**overrides)
+    """The frozen config of task `name` with `overrides` applied, rejecting unknown names and fields."""
+    if name not in _REGISTRY:
+        raise ValueError(f'unknown task {name!r}; valid tasks are {", ".join(TASKS)}')
+    config_class = _REGISTRY[name][0]
+    fields = {f.name for f in dataclasses.fields(config_class)}
+    unknown = sorted(set(overrides) - fields)
+    if unknown:
+        raise ValueError(f'unknown {config_class.__name__} fields {unknown}; valid fields are '
+                         f'{sorted(fields)}')
+    return config_class(**overrides)
 
 
 def make_definition(name: str, **overrides):
-  """The concept definition of task `name`: what a concept network uses for that concept."""
-  config = make_config(name, **overrides)
-  return _REGISTRY[name][1](config)
+    """The concept definition of task `name`: what a concept network uses for that concept."""
+    config = make_config(name, **overrides)
+    return _REGISTRY[name][1](config)
 
 
 def make_task(name: str, **overrides) -> concept_task.ConceptTask:
-  """The composer task `name`, built on a fresh world."""
-  config = make_config(name, **overrides)
-  _, definition_class, start_state, observe_world_state = _REGISTRY[name]
-  return concept_task.ConceptTask(definition_class(config), world_module.World(),
-                                  start_state(config), observe_world_state=observe_world_state)
+    """The composer task `name`, built on a fresh world."""
+    config = make_config(name, **overrides)
+    _, definition_class, start_state, observe_world_state = _REGISTRY[name]
+    return concept_task.ConceptTask(definition_class(config), world_module.World(),
+                                    start_state(config), observe_world_state=observe_world_state)
 
 
 def load(name: str, seed=None, **overrides) -> environment.FastEnvironment:
-  """Loads task `name` as a dm_env environment.
+    """Loads task `name` as a dm_env environment.
 
-  Args:
-    name: one of `TASKS`.
-    seed: an int seed, a `np.random.RandomState`, or None for a random seed.
-    **overrides: fields of the task's config to change, e.g. `lift_height=0.08`.
-  """
-  return environment.FastEnvironment(make_task(name, **overrides), random_state=seed)
+    Args:
+      name: one of `TASKS`.
+      seed: an int seed, a `np.random.RandomState`, or None for a random seed.
+      **overrides: fields of the task's config to change, e.g. `lift_height=0.08`.
+    """
+    return environment.FastEnvironment(make_task(name, **overrides), random_state=seed)

@@ -19,59 +19,59 @@ from tasks.shared import geometry
 
 @dataclasses.dataclass(frozen=True)
 class GraspConfig:
-  """R_grasp = b_lift if lifted; w_theta if in Orient's success set; else 0."""
-  step_limit: int = 2 * constants.SUBTASK_STEP_LIMIT  # Room for one Orient and one Lift. Choice.
-  b_lift: float = 1.0  # Choice: the selector's rewards need no shaping scale, only an order.
-  w_theta: float = 0.1
-  hand_distance_max: float = 0.25  # Pinch point to prism beyond which Grasp's region ends. Choice.
-  tip_limit: float = orient.OrientConfig().tip_limit
+    """R_grasp = b_lift if lifted; w_theta if in Orient's success set; else 0."""
+    step_limit: int = 2 * constants.SUBTASK_STEP_LIMIT  # Room for one Orient and one Lift. Choice.
+    b_lift: float = 1.0  # Choice: the selector's rewards need no shaping scale, only an order.
+    w_theta: float = 0.1
+    hand_distance_max: float = 0.25  # Pinch point to prism beyond which Grasp's region ends. Choice.
+    tip_limit: float = orient.OrientConfig().tip_limit
 
 
 class GraspConcept(concept.ConceptDefinition):
-  """Grasp's definition: shared by the selector in a network and by anything that trains it."""
+    """Grasp's definition: shared by the selector in a network and by anything that trains it."""
 
-  name = 'grasp'
-  controlled_joints = tuple(range(constants.NUM_JOINTS))
+    name = 'grasp'
+    controlled_joints = tuple(range(constants.NUM_JOINTS))
 
-  def __init__(self, config: GraspConfig = GraspConfig()):
-    super().__init__(config)
-    self.orient = orient.OrientConcept()
-    self.lift = lift.LiftConcept()
+    def __init__(self, config: GraspConfig = GraspConfig()):
+        super().__init__(config)
+        self.orient = orient.OrientConcept()
+        self.lift = lift.LiftConcept()
 
-  def hard_coded_velocities(self):
-    return np.zeros(constants.NUM_JOINTS)
+    def hard_coded_velocities(self):
+        return np.zeros(constants.NUM_JOINTS)
 
-  def feature_sizes(self):
-    return collections.OrderedDict(pinch_pos=3, pinch_to_prism_distance=1, prism_pos=3,
-                                   finger_line_angles=3, pinch_to_goal=3)
+    def feature_sizes(self):
+        return collections.OrderedDict(pinch_pos=3, pinch_to_prism_distance=1, prism_pos=3,
+                                       finger_line_angles=3, pinch_to_goal=3)
 
-  def features(self, world, context):
-    orient_features = self.orient.features(world, context)
-    return collections.OrderedDict(
-        pinch_pos=world.pinch_pos,
-        pinch_to_prism_distance=np.array([geometry.distance(world.pinch_pos, world.prism_pos)]),
-        prism_pos=world.prism_pos,
-        finger_line_angles=orient_features['finger_line_angles'],
-        pinch_to_goal=orient_features['pinch_to_goal'])
+    def features(self, world, context):
+        orient_features = self.orient.features(world, context)
+        return collections.OrderedDict(
+            pinch_pos=world.pinch_pos,
+            pinch_to_prism_distance=np.array([geometry.distance(world.pinch_pos, world.prism_pos)]),
+            prism_pos=world.prism_pos,
+            finger_line_angles=orient_features['finger_line_angles'],
+            pinch_to_goal=orient_features['pinch_to_goal'])
 
-  def reward(self, world, context, t):
-    del t  # Unused.
-    if self.lift.succeeded(world, context):
-      return self.config.b_lift
-    if self.orient.succeeded(world, context):
-      return self.config.w_theta
-    return 0.0
+    def reward(self, world, context, t):
+        del t  # Unused.
+        if self.lift.succeeded(world, context):
+            return self.config.b_lift
+        if self.orient.succeeded(world, context):
+            return self.config.w_theta
+        return 0.0
 
-  def reward_bounds(self):
-    return 0.0, self.config.b_lift
+    def reward_bounds(self):
+        return 0.0, self.config.b_lift
 
-  def succeeded(self, world, context):
-    return self.lift.succeeded(world, context)
+    def succeeded(self, world, context):
+        return self.lift.succeeded(world, context)
 
-  def failure(self, world, context):
-    del context  # Unused.
-    if geometry.tilt_degrees(world.prism_xmat) > self.config.tip_limit:
-      return concept.Outcome.PRISM_TIPPED
-    if geometry.distance(world.pinch_pos, world.prism_pos) > self.config.hand_distance_max:
-      return concept.Outcome.HAND_TOO_FAR
-    return None
+    def failure(self, world, context):
+        del context  # Unused.
+        if geometry.tilt_degrees(world.prism_xmat) > self.config.tip_limit:
+            return concept.Outcome.PRISM_TIPPED
+        if geometry.distance(world.pinch_pos, world.prism_pos) > self.config.hand_distance_max:
+            return concept.Outcome.HAND_TOO_FAR
+        return None

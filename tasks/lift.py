@@ -21,110 +21,110 @@ THUMB, FINGER_2, FINGER_3 = 6, 7, 8  # Indices of the fingers among the nine joi
 
 @dataclasses.dataclass(frozen=True)
 class LiftConfig:
-  """Every constant of the Lift concept. Paper values where it gives them; our choices say so."""
-  step_limit: int = constants.SUBTASK_STEP_LIMIT  # Paper.
-  alpha_p: float = 0.4  # Paper gives none; the sharpness Orient uses.
-  alpha_h: float = 4.0  # Paper.
-  w_p: float = 0.5  # Choice: best shaped reward w_p + w_h = 1.
-  w_h: float = 0.5
-  bonus: float = 50.0  # Choice: exceeds (step_limit + 1) / 2 = 25.5.
-  p_max: float = 0.105  # Fingertip distance of the fully open hand, in metres (measured in the model).
-  # eps_p: fingertip distance below which the fingers count as pinched; measured 0.044 on the 3 cm
-  # prism. The appendix's "p > eps_p" case is this pinched case: p can only fall below eps_p by closing.
-  pinch_threshold: float = 0.05
-  lift_height: float = 0.05  # eps_h = h_max: height of the prism's centre above its rest, in metres.
-  cylinder_radius: float = 0.02  # Paper: a tight virtual cylinder about the start; radius a choice.
-  hand_distance_max: float = 0.1  # Pinch point to prism centre beyond which the episode ends. Choice.
-  # Start: inside Orient's success set (its tolerances are 1 cm and 10 degrees).
-  start_position_range: float = 0.004  # +- metres per axis about Orient's goal.
-  start_yaw_range: float = np.radians(5.0)  # +- rad about the aligned yaw.
+    """Every constant of the Lift concept. Paper values where it gives them; our choices say so."""
+    step_limit: int = constants.SUBTASK_STEP_LIMIT  # Paper.
+    alpha_p: float = 0.4  # Paper gives none; the sharpness Orient uses.
+    alpha_h: float = 4.0  # Paper.
+    w_p: float = 0.5  # Choice: best shaped reward w_p + w_h = 1.
+    w_h: float = 0.5
+    bonus: float = 50.0  # Choice: exceeds (step_limit + 1) / 2 = 25.5.
+    p_max: float = 0.105  # Fingertip distance of the fully open hand, in metres (measured in the model).
+    # eps_p: fingertip distance below which the fingers count as pinched; measured 0.044 on the 3 cm
+    # prism. The appendix's "p > eps_p" case is this pinched case: p can only fall below eps_p by closing.
+    pinch_threshold: float = 0.05
+    lift_height: float = 0.05  # eps_h = h_max: height of the prism's centre above its rest, in metres.
+    cylinder_radius: float = 0.02  # Paper: a tight virtual cylinder about the start; radius a choice.
+    hand_distance_max: float = 0.1  # Pinch point to prism centre beyond which the episode ends. Choice.
+    # Start: inside Orient's success set (its tolerances are 1 cm and 10 degrees).
+    start_position_range: float = 0.004  # +- metres per axis about Orient's goal.
+    start_yaw_range: float = np.radians(5.0)  # +- rad about the aligned yaw.
 
-  def __post_init__(self):
-    concept.check_bonus('bonus', self.bonus, self.w_p + self.w_h, self.step_limit)
+    def __post_init__(self):
+        concept.check_bonus('bonus', self.bonus, self.w_p + self.w_h, self.step_limit)
 
 
 class LiftConcept(concept.ConceptDefinition):
-  """Lift's definition, shared by its task and by concept networks."""
+    """Lift's definition, shared by its task and by concept networks."""
 
-  name = 'lift'
-  controlled_joints = (0, 1, 2, THUMB, FINGER_3)
+    name = 'lift'
+    controlled_joints = (0, 1, 2, THUMB, FINGER_3)
 
-  def __init__(self, config: LiftConfig = LiftConfig()):
-    super().__init__(config)
+    def __init__(self, config: LiftConfig = LiftConfig()):
+        super().__init__(config)
 
-  def hard_coded_velocities(self):
-    return np.zeros(constants.NUM_JOINTS)  # Joints 4-6 hold still; finger 2 gets no command.
+    def hard_coded_velocities(self):
+        return np.zeros(constants.NUM_JOINTS)  # Joints 4-6 hold still; finger 2 gets no command.
 
-  def begin(self, world):
-    return {'prism_start_xy': world.prism_pos[:2].copy()}
+    def begin(self, world):
+        return {'prism_start_xy': world.prism_pos[:2].copy()}
 
-  def feature_sizes(self):
-    return collections.OrderedDict(joint_sin_cos=18, joint_vel=9, pinch_to_prism_distance=1,
-                                   pinch_to_prism=3, prism_xy_from_start=2)
+    def feature_sizes(self):
+        return collections.OrderedDict(joint_sin_cos=18, joint_vel=9, pinch_to_prism_distance=1,
+                                       pinch_to_prism=3, prism_xy_from_start=2)
 
-  def features(self, world, context):
-    to_prism = world.prism_pos - world.pinch_pos
-    return collections.OrderedDict(
-        joint_sin_cos=concept.joint_sin_cos(world.joint_pos),
-        joint_vel=world.joint_vel.copy(),
-        pinch_to_prism_distance=np.array([np.sqrt(to_prism @ to_prism)]),
-        pinch_to_prism=to_prism,
-        prism_xy_from_start=world.prism_pos[:2] - context['prism_start_xy'])
+    def features(self, world, context):
+        to_prism = world.prism_pos - world.pinch_pos
+        return collections.OrderedDict(
+            joint_sin_cos=concept.joint_sin_cos(world.joint_pos),
+            joint_vel=world.joint_vel.copy(),
+            pinch_to_prism_distance=np.array([np.sqrt(to_prism @ to_prism)]),
+            pinch_to_prism=to_prism,
+            prism_xy_from_start=world.prism_pos[:2] - context['prism_start_xy'])
 
-  def height(self, world) -> float:
-    """Height of the prism's centre above where it rests on the table."""
-    return world.prism_pos[2] - constants.PRISM_HALF_SIZE[2]
+    def height(self, world) -> float:
+        """Height of the prism's centre above where it rests on the table."""
+        return world.prism_pos[2] - constants.PRISM_HALF_SIZE[2]
 
-  def pinch(self, world) -> float:
-    """Distance between the two opposed fingertips."""
-    return geometry.distance(world.thumb_tip_pos, world.finger_3_tip_pos)
+    def pinch(self, world) -> float:
+        """Distance between the two opposed fingertips."""
+        return geometry.distance(world.thumb_tip_pos, world.finger_3_tip_pos)
 
-  def succeeded(self, world, context):
-    del context  # Unused.
-    return self.height(world) > self.config.lift_height
+    def succeeded(self, world, context):
+        del context  # Unused.
+        return self.height(world) > self.config.lift_height
 
-  def failure(self, world, context):
-    drift = world.prism_pos[:2] - context['prism_start_xy']
-    if np.sqrt(drift @ drift) > self.config.cylinder_radius:
-      return concept.Outcome.PRISM_LEFT_CYLINDER
-    if geometry.distance(world.pinch_pos, world.prism_pos) > self.config.hand_distance_max:
-      return concept.Outcome.HAND_TOO_FAR
-    return None
+    def failure(self, world, context):
+        drift = world.prism_pos[:2] - context['prism_start_xy']
+        if np.sqrt(drift @ drift) > self.config.cylinder_radius:
+            return concept.Outcome.PRISM_LEFT_CYLINDER
+        if geometry.distance(world.pinch_pos, world.prism_pos) > self.config.hand_distance_max:
+            return concept.Outcome.HAND_TOO_FAR
+        return None
 
-  def reward(self, world, context, t):
-    del context  # Unused.
-    c = self.config
-    decay = concept.step_decay(t, c.step_limit)
-    h = self.height(world)
-    if h > c.lift_height:
-      return decay * c.bonus
-    p = self.pinch(world)
-    if p < c.pinch_threshold:
-      r_h = (min(max(h, 0.0), c.lift_height) / c.lift_height) ** c.alpha_h
-      return decay * (c.w_p + c.w_h * r_h)
-    r_p = 1.0 - (min(p, c.p_max) / c.p_max) ** c.alpha_p
-    return decay * c.w_p * r_p
+    def reward(self, world, context, t):
+        del context  # Unused.
+        c = self.config
+        decay = concept.step_decay(t, c.step_limit)
+        h = self.height(world)
+        if h > c.lift_height:
+            return decay * c.bonus
+        p = self.pinch(world)
+        if p < c.pinch_threshold:
+            r_h = (min(max(h, 0.0), c.lift_height) / c.lift_height) ** c.alpha_h
+            return decay * (c.w_p + c.w_h * r_h)
+        r_p = 1.0 - (min(p, c.p_max) / c.p_max) ** c.alpha_p
+        return decay * c.w_p * r_p
 
-  def reward_bounds(self):
-    return 0.0, self.config.bonus
+    def reward_bounds(self):
+        return 0.0, self.config.bonus
 
 
 def start_state(config: LiftConfig):
-  """Orient's success set: the open hand aligned with the prism, pinch point at Orient's goal."""
-  definition = LiftConcept(config)
-  pre_grasp_height = orient.OrientConfig().pre_grasp_height
+    """Orient's success set: the open hand aligned with the prism, pinch point at Orient's goal."""
+    definition = LiftConcept(config)
+    pre_grasp_height = orient.OrientConfig().pre_grasp_height
 
-  def initialize(physics, world, poser, random_state):
-    prism, cube = initializers.sample_prop_poses(random_state)
-    initializers.place_props_on_table(physics, world, prism, cube)
-    target = (np.array([prism[0], prism[1], constants.PRISM_HALF_SIZE[2] + pre_grasp_height])
-              + random_state.uniform(-1, 1, 3) * config.start_position_range)
-    yaw = prism[2] + random_state.uniform(-1, 1) * config.start_yaw_range
-    arm_qpos = poser.solve(physics, target, initializers.pinch_down_quat(yaw))
-    initializers.set_arm(physics, world, arm_qpos, constants.FINGERS_OPEN_QPOS, random_state,
-                         noise=False)
-    initializers.settle(physics, world, definition.hard_coded_velocities(),
-                        num_steps=initializers.SETTLE_STEPS)
-    initializers.add_joint_velocity_noise(physics, world, random_state)
+    def initialize(physics, world, poser, random_state):
+        prism, cube = initializers.sample_prop_poses(random_state)
+        initializers.place_props_on_table(physics, world, prism, cube)
+        target = (np.array([prism[0], prism[1], constants.PRISM_HALF_SIZE[2] + pre_grasp_height])
+                  + random_state.uniform(-1, 1, 3) * config.start_position_range)
+        yaw = prism[2] + random_state.uniform(-1, 1) * config.start_yaw_range
+        arm_qpos = poser.solve(physics, target, initializers.pinch_down_quat(yaw))
+        initializers.set_arm(physics, world, arm_qpos, constants.FINGERS_OPEN_QPOS, random_state,
+                             noise=False)
+        initializers.settle(physics, world, definition.hard_coded_velocities(),
+                            num_steps=initializers.SETTLE_STEPS)
+        initializers.add_joint_velocity_noise(physics, world, random_state)
 
-  return initialize
+    return initialize

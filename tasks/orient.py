@@ -18,120 +18,120 @@ from tasks.shared import initializers
 
 @dataclasses.dataclass(frozen=True)
 class OrientConfig:
-  """Every constant of the Orient concept. Paper values where it gives them; our choices say so."""
-  step_limit: int = constants.SUBTASK_STEP_LIMIT  # Paper: subconcepts end after 50 steps.
-  pre_grasp_height: float = 0.015  # Paper: the goal is 1.5 cm above the prism's centre, in metres.
-  # Prism axes the finger line may align with. Ours is 8 x 3 x 3 cm, not symmetric in x and y, so only
-  # y (across the 3 cm width) gives a grasp; the paper's symmetric prism used ('x', 'y').
-  grasp_axes: tuple = ('y',)
-  alpha_theta: float = 0.4  # Paper: sharpness of the angular shaping.
-  alpha_d: float = 0.4  # Paper gives none; the same sharpness as the angle.
-  w_theta: float = 0.5  # Choice: angle and distance weigh equally, best shaped reward 1.
-  w_d: float = 0.5
-  bonus: float = 50.0  # Choice: exceeds (step_limit + 1) / 2 = 25.5, the most that staying earns.
-  distance_tolerance: float = 0.01  # eps_d, in metres. Choice.
-  angle_tolerance: float = 10.0  # eps_theta, in degrees. Choice.
-  d_max: float = 0.2  # Terminal distance of the pinch point from the goal, in metres. Choice.
-  tip_limit: float = 15.0  # Paper: the episode ends if the prism tips more than 15 degrees.
-  # Start: where Staging-1 ends, a working area centred start_height above the prism's centre.
-  start_height: float = 0.1  # In metres. Choice.
-  start_range: float = 0.02  # Radius of that working area, in metres (Staging-1's tolerance). Choice.
-  start_yaw_range: float = 0.1  # Hand yaw about world z at the start, +-rad. Choice.
+    """Every constant of the Orient concept. Paper values where it gives them; our choices say so."""
+    step_limit: int = constants.SUBTASK_STEP_LIMIT  # Paper: subconcepts end after 50 steps.
+    pre_grasp_height: float = 0.015  # Paper: the goal is 1.5 cm above the prism's centre, in metres.
+    # Prism axes the finger line may align with. Ours is 8 x 3 x 3 cm, not symmetric in x and y, so only
+    # y (across the 3 cm width) gives a grasp; the paper's symmetric prism used ('x', 'y').
+    grasp_axes: tuple = ('y',)
+    alpha_theta: float = 0.4  # Paper: sharpness of the angular shaping.
+    alpha_d: float = 0.4  # Paper gives none; the same sharpness as the angle.
+    w_theta: float = 0.5  # Choice: angle and distance weigh equally, best shaped reward 1.
+    w_d: float = 0.5
+    bonus: float = 50.0  # Choice: exceeds (step_limit + 1) / 2 = 25.5, the most that staying earns.
+    distance_tolerance: float = 0.01  # eps_d, in metres. Choice.
+    angle_tolerance: float = 10.0  # eps_theta, in degrees. Choice.
+    d_max: float = 0.2  # Terminal distance of the pinch point from the goal, in metres. Choice.
+    tip_limit: float = 15.0  # Paper: the episode ends if the prism tips more than 15 degrees.
+    # Start: where Staging-1 ends, a working area centred start_height above the prism's centre.
+    start_height: float = 0.1  # In metres. Choice.
+    start_range: float = 0.02  # Radius of that working area, in metres (Staging-1's tolerance). Choice.
+    start_yaw_range: float = 0.1  # Hand yaw about world z at the start, +-rad. Choice.
 
-  def __post_init__(self):
-    geometry.axis_indices(self.grasp_axes)
-    concept.check_bonus('bonus', self.bonus, self.w_theta + self.w_d, self.step_limit)
+    def __post_init__(self):
+        geometry.axis_indices(self.grasp_axes)
+        concept.check_bonus('bonus', self.bonus, self.w_theta + self.w_d, self.step_limit)
 
 
 class OrientConcept(concept.ConceptDefinition):
-  """Orient's definition, shared by its task and by concept networks."""
+    """Orient's definition, shared by its task and by concept networks."""
 
-  name = 'orient'
-  controlled_joints = concept.ARM_JOINTS
+    name = 'orient'
+    controlled_joints = concept.ARM_JOINTS
 
-  def __init__(self, config: OrientConfig = OrientConfig()):
-    super().__init__(config)
-    self._axes = geometry.axis_indices(config.grasp_axes)
-    self._theta_xy_max = 45.0 if len(self._axes) > 1 else 90.0
+    def __init__(self, config: OrientConfig = OrientConfig()):
+        super().__init__(config)
+        self._axes = geometry.axis_indices(config.grasp_axes)
+        self._theta_xy_max = 45.0 if len(self._axes) > 1 else 90.0
 
-  def hard_coded_velocities(self):
-    velocities = np.zeros(constants.NUM_JOINTS)
-    velocities[constants.NUM_ARM_JOINTS:] = -constants.FINGER_VELOCITY_LIMIT  # Fingers extend maximally.
-    return velocities
+    def hard_coded_velocities(self):
+        velocities = np.zeros(constants.NUM_JOINTS)
+        velocities[constants.NUM_ARM_JOINTS:] = -constants.FINGER_VELOCITY_LIMIT  # Fingers extend maximally.
+        return velocities
 
-  def goal(self, world):
-    """The point 1.5 cm above the prism's centre."""
-    return world.prism_pos + np.array([0., 0., self.config.pre_grasp_height])
+    def goal(self, world):
+        """The point 1.5 cm above the prism's centre."""
+        return world.prism_pos + np.array([0., 0., self.config.pre_grasp_height])
 
-  def _angles(self, world):
-    line = geometry.finger_line(world.pinch_xmat)
-    return geometry.line_axis_angles(line, world.prism_xmat)
+    def _angles(self, world):
+        line = geometry.finger_line(world.pinch_xmat)
+        return geometry.line_axis_angles(line, world.prism_xmat)
 
-  def feature_sizes(self):
-    return collections.OrderedDict(arm_joint_sin_cos=12, arm_joint_vel=6, prism_pose=7,
-                                   finger_line_angles=3, pinch_to_goal_distance=1, pinch_to_goal=3)
+    def feature_sizes(self):
+        return collections.OrderedDict(arm_joint_sin_cos=12, arm_joint_vel=6, prism_pose=7,
+                                       finger_line_angles=3, pinch_to_goal_distance=1, pinch_to_goal=3)
 
-  def features(self, world, context):
-    del context  # Unused.
-    arm = slice(0, constants.NUM_ARM_JOINTS)
-    to_goal = self.goal(world) - world.pinch_pos
-    return collections.OrderedDict(
-        arm_joint_sin_cos=concept.joint_sin_cos(world.joint_pos[arm]),
-        arm_joint_vel=world.joint_vel[arm].copy(),
-        prism_pose=np.concatenate([world.prism_pos, world.prism_quat]),
-        finger_line_angles=self._angles(world) / 90.0,
-        pinch_to_goal_distance=np.array([np.sqrt(to_goal @ to_goal)]),
-        pinch_to_goal=to_goal)
+    def features(self, world, context):
+        del context  # Unused.
+        arm = slice(0, constants.NUM_ARM_JOINTS)
+        to_goal = self.goal(world) - world.pinch_pos
+        return collections.OrderedDict(
+            arm_joint_sin_cos=concept.joint_sin_cos(world.joint_pos[arm]),
+            arm_joint_vel=world.joint_vel[arm].copy(),
+            prism_pose=np.concatenate([world.prism_pos, world.prism_quat]),
+            finger_line_angles=self._angles(world) / 90.0,
+            pinch_to_goal_distance=np.array([np.sqrt(to_goal @ to_goal)]),
+            pinch_to_goal=to_goal)
 
-  def errors(self, world):
-    """(distance to the goal, theta_xy, theta_z) of the current state."""
-    theta_xy, theta_z = geometry.alignment_error(self._angles(world), self._axes)
-    return geometry.distance(world.pinch_pos, self.goal(world)), theta_xy, theta_z
+    def errors(self, world):
+        """(distance to the goal, theta_xy, theta_z) of the current state."""
+        theta_xy, theta_z = geometry.alignment_error(self._angles(world), self._axes)
+        return geometry.distance(world.pinch_pos, self.goal(world)), theta_xy, theta_z
 
-  def succeeded(self, world, context):
-    del context  # Unused.
-    d, theta_xy, _ = self.errors(world)
-    return d < self.config.distance_tolerance and theta_xy < self.config.angle_tolerance
+    def succeeded(self, world, context):
+        del context  # Unused.
+        d, theta_xy, _ = self.errors(world)
+        return d < self.config.distance_tolerance and theta_xy < self.config.angle_tolerance
 
-  def failure(self, world, context):
-    del context  # Unused.
-    if geometry.distance(world.pinch_pos, self.goal(world)) > self.config.d_max:
-      return concept.Outcome.HAND_TOO_FAR
-    if geometry.tilt_degrees(world.prism_xmat) > self.config.tip_limit:
-      return concept.Outcome.PRISM_TIPPED
-    return None
+    def failure(self, world, context):
+        del context  # Unused.
+        if geometry.distance(world.pinch_pos, self.goal(world)) > self.config.d_max:
+            return concept.Outcome.HAND_TOO_FAR
+        if geometry.tilt_degrees(world.prism_xmat) > self.config.tip_limit:
+            return concept.Outcome.PRISM_TIPPED
+        return None
 
-  def reward(self, world, context, t):
-    del context  # Unused.
-    c = self.config
-    decay = concept.step_decay(t, c.step_limit)
-    d, theta_xy, theta_z = self.errors(world)
-    if d < c.distance_tolerance and theta_xy < c.angle_tolerance:
-      return decay * c.bonus
-    r_theta = 1.0 - (0.5 * (theta_xy / self._theta_xy_max + theta_z / 90.0)) ** c.alpha_theta
-    r_d = 1.0 - (min(d, c.d_max) / c.d_max) ** c.alpha_d
-    return decay * (c.w_theta * r_theta + c.w_d * r_d)
+    def reward(self, world, context, t):
+        del context  # Unused.
+        c = self.config
+        decay = concept.step_decay(t, c.step_limit)
+        d, theta_xy, theta_z = self.errors(world)
+        if d < c.distance_tolerance and theta_xy < c.angle_tolerance:
+            return decay * c.bonus
+        r_theta = 1.0 - (0.5 * (theta_xy / self._theta_xy_max + theta_z / 90.0)) ** c.alpha_theta
+        r_d = 1.0 - (min(d, c.d_max) / c.d_max) ** c.alpha_d
+        return decay * (c.w_theta * r_theta + c.w_d * r_d)
 
-  def reward_bounds(self):
-    return 0.0, self.config.bonus
+    def reward_bounds(self):
+        return 0.0, self.config.bonus
 
 
 def start_state(config: OrientConfig):
-  """Where Staging-1 ends: props on the table, the open hand in the working area above the prism."""
+    """Where Staging-1 ends: props on the table, the open hand in the working area above the prism."""
 
-  definition = OrientConcept(config)
+    definition = OrientConcept(config)
 
-  def initialize(physics, world, poser, random_state):
-    prism, cube = initializers.sample_prop_poses(random_state)
-    initializers.place_props_on_table(physics, world, prism, cube)
-    target = (np.array([prism[0], prism[1], constants.PRISM_HALF_SIZE[2] + config.start_height])
-              + initializers.uniform_in_ball(random_state, config.start_range))
-    yaw = random_state.uniform(-1, 1) * config.start_yaw_range
-    arm_qpos = poser.solve(physics, target, initializers.pinch_down_quat(yaw))
-    initializers.set_arm(physics, world, arm_qpos, constants.FINGERS_OPEN_QPOS, random_state,
-                         noise=False)
-    initializers.settle(physics, world, definition.hard_coded_velocities(),
-                        num_steps=initializers.SETTLE_STEPS)
-    initializers.add_joint_velocity_noise(physics, world, random_state)
+    def initialize(physics, world, poser, random_state):
+        prism, cube = initializers.sample_prop_poses(random_state)
+        initializers.place_props_on_table(physics, world, prism, cube)
+        target = (np.array([prism[0], prism[1], constants.PRISM_HALF_SIZE[2] + config.start_height])
+                  + initializers.uniform_in_ball(random_state, config.start_range))
+        yaw = random_state.uniform(-1, 1) * config.start_yaw_range
+        arm_qpos = poser.solve(physics, target, initializers.pinch_down_quat(yaw))
+        initializers.set_arm(physics, world, arm_qpos, constants.FINGERS_OPEN_QPOS, random_state,
+                             noise=False)
+        initializers.settle(physics, world, definition.hard_coded_velocities(),
+                            num_steps=initializers.SETTLE_STEPS)
+        initializers.add_joint_velocity_noise(physics, world, random_state)
 
-  return initialize
+    return initialize

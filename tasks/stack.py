@@ -21,100 +21,100 @@ from tasks.shared import world as world_module
 
 @dataclasses.dataclass(frozen=True)
 class StackConfig:
-  """Every constant of the Stack concept. Paper values where it gives them; our choices say so."""
-  step_limit: int = constants.SUBTASK_STEP_LIMIT  # Paper.
-  alpha_theta: float = 0.4  # Paper (shared with Orient).
-  alpha_d: float = 0.4  # Paper gives none; the sharpness of the angle.
-  w_theta: float = 0.5  # Choice: best shaped reward 1.
-  w_d: float = 0.5
-  bonus: float = 50.0  # Choice: exceeds (step_limit + 1) / 2 = 25.5.
-  grasp_axes: tuple = ('x', 'y')  # The cube is symmetric in x and y: the paper's formula as written.
-  distance_tolerance: float = 0.01  # eps_d: prism bottom to cube top, in metres. Choice.
-  angle_tolerance: float = 10.0  # eps_theta, in degrees. Choice.
-  d_max: float = 0.25  # Prism bottom to cube top beyond which the episode ends, in metres. Choice.
-  # Moderate grip: a velocity command of c gives a stall torque of 10 c N m (kv 10, capped at 1 N m).
-  finger_close_command: float = 0.05
-  # Start: where Staging-2 ends, the prism's bottom in a working area start_height above the cube top.
-  start_height: float = 0.05  # In metres. Choice.
-  start_range: float = 0.02  # Radius of that working area, in metres (Staging-2's tolerance). Choice.
-  start_yaw_range: float = 0.5  # Prism yaw about the cube's, +-rad. Choice.
+    """Every constant of the Stack concept. Paper values where it gives them; our choices say so."""
+    step_limit: int = constants.SUBTASK_STEP_LIMIT  # Paper.
+    alpha_theta: float = 0.4  # Paper (shared with Orient).
+    alpha_d: float = 0.4  # Paper gives none; the sharpness of the angle.
+    w_theta: float = 0.5  # Choice: best shaped reward 1.
+    w_d: float = 0.5
+    bonus: float = 50.0  # Choice: exceeds (step_limit + 1) / 2 = 25.5.
+    grasp_axes: tuple = ('x', 'y')  # The cube is symmetric in x and y: the paper's formula as written.
+    distance_tolerance: float = 0.01  # eps_d: prism bottom to cube top, in metres. Choice.
+    angle_tolerance: float = 10.0  # eps_theta, in degrees. Choice.
+    d_max: float = 0.25  # Prism bottom to cube top beyond which the episode ends, in metres. Choice.
+    # Moderate grip: a velocity command of c gives a stall torque of 10 c N m (kv 10, capped at 1 N m).
+    finger_close_command: float = 0.05
+    # Start: where Staging-2 ends, the prism's bottom in a working area start_height above the cube top.
+    start_height: float = 0.05  # In metres. Choice.
+    start_range: float = 0.02  # Radius of that working area, in metres (Staging-2's tolerance). Choice.
+    start_yaw_range: float = 0.5  # Prism yaw about the cube's, +-rad. Choice.
 
-  def __post_init__(self):
-    geometry.axis_indices(self.grasp_axes)
-    concept.check_bonus('bonus', self.bonus, self.w_theta + self.w_d, self.step_limit)
+    def __post_init__(self):
+        geometry.axis_indices(self.grasp_axes)
+        concept.check_bonus('bonus', self.bonus, self.w_theta + self.w_d, self.step_limit)
 
 
 class StackConcept(concept.ConceptDefinition):
-  """Stack's definition, shared by its task and by concept networks."""
+    """Stack's definition, shared by its task and by concept networks."""
 
-  name = 'stack'
-  controlled_joints = concept.ARM_JOINTS
+    name = 'stack'
+    controlled_joints = concept.ARM_JOINTS
 
-  def __init__(self, config: StackConfig = StackConfig()):
-    super().__init__(config)
-    self._axes = geometry.axis_indices(config.grasp_axes)
-    self._theta_xy_max = 45.0 if len(self._axes) > 1 else 90.0
+    def __init__(self, config: StackConfig = StackConfig()):
+        super().__init__(config)
+        self._axes = geometry.axis_indices(config.grasp_axes)
+        self._theta_xy_max = 45.0 if len(self._axes) > 1 else 90.0
 
-  def hard_coded_velocities(self):
-    velocities = np.zeros(constants.NUM_JOINTS)
-    velocities[constants.NUM_ARM_JOINTS:] = self.config.finger_close_command
-    return velocities
+    def hard_coded_velocities(self):
+        velocities = np.zeros(constants.NUM_JOINTS)
+        velocities[constants.NUM_ARM_JOINTS:] = self.config.finger_close_command
+        return velocities
 
-  def feature_sizes(self):
-    return collections.OrderedDict(arm_joint_sin_cos=12, arm_joint_vel=6, prism_pose=7, cube_pose=7,
-                                   prism_to_cube_distance=1, prism_to_cube=3)
+    def feature_sizes(self):
+        return collections.OrderedDict(arm_joint_sin_cos=12, arm_joint_vel=6, prism_pose=7, cube_pose=7,
+                                       prism_to_cube_distance=1, prism_to_cube=3)
 
-  def features(self, world, context):
-    del context  # Unused.
-    arm = slice(0, constants.NUM_ARM_JOINTS)
-    to_cube = world.cube_top_pos - world.prism_bottom_pos
-    return collections.OrderedDict(
-        arm_joint_sin_cos=concept.joint_sin_cos(world.joint_pos[arm]),
-        arm_joint_vel=world.joint_vel[arm].copy(),
-        prism_pose=np.concatenate([world.prism_pos, world.prism_quat]),
-        cube_pose=np.concatenate([world.cube_pos, world.cube_quat]),
-        prism_to_cube_distance=np.array([np.sqrt(to_cube @ to_cube)]),
-        prism_to_cube=to_cube)
+    def features(self, world, context):
+        del context  # Unused.
+        arm = slice(0, constants.NUM_ARM_JOINTS)
+        to_cube = world.cube_top_pos - world.prism_bottom_pos
+        return collections.OrderedDict(
+            arm_joint_sin_cos=concept.joint_sin_cos(world.joint_pos[arm]),
+            arm_joint_vel=world.joint_vel[arm].copy(),
+            prism_pose=np.concatenate([world.prism_pos, world.prism_quat]),
+            cube_pose=np.concatenate([world.cube_pos, world.cube_quat]),
+            prism_to_cube_distance=np.array([np.sqrt(to_cube @ to_cube)]),
+            prism_to_cube=to_cube)
 
-  def errors(self, world):
-    """(prism bottom to cube top, theta_xy, theta_z), the finger line measured in the cube's frame."""
-    line = geometry.finger_line(world.pinch_xmat)
-    angles = geometry.line_axis_angles(line, world.cube_xmat)
-    theta_xy, theta_z = geometry.alignment_error(angles, self._axes)
-    return geometry.distance(world.prism_bottom_pos, world.cube_top_pos), theta_xy, theta_z
+    def errors(self, world):
+        """(prism bottom to cube top, theta_xy, theta_z), the finger line measured in the cube's frame."""
+        line = geometry.finger_line(world.pinch_xmat)
+        angles = geometry.line_axis_angles(line, world.cube_xmat)
+        theta_xy, theta_z = geometry.alignment_error(angles, self._axes)
+        return geometry.distance(world.prism_bottom_pos, world.cube_top_pos), theta_xy, theta_z
 
-  def _stacked(self, d, theta_xy, world):
-    return (d < self.config.distance_tolerance and theta_xy < self.config.angle_tolerance
-            and world.contacts[world_module.CONTACT_PRISM_CUBE] > 0)
+    def _stacked(self, d, theta_xy, world):
+        return (d < self.config.distance_tolerance and theta_xy < self.config.angle_tolerance
+                and world.contacts[world_module.CONTACT_PRISM_CUBE] > 0)
 
-  def succeeded(self, world, context):
-    del context  # Unused.
-    if not world.contacts[world_module.CONTACT_PRISM_CUBE]:
-      return False  # Cheap test first: the full task asks this every step.
-    d, theta_xy, _ = self.errors(world)
-    return self._stacked(d, theta_xy, world)
+    def succeeded(self, world, context):
+        del context  # Unused.
+        if not world.contacts[world_module.CONTACT_PRISM_CUBE]:
+            return False  # Cheap test first: the full task asks this every step.
+        d, theta_xy, _ = self.errors(world)
+        return self._stacked(d, theta_xy, world)
 
-  def failure(self, world, context):
-    del context  # Unused.
-    if geometry.distance(world.prism_bottom_pos, world.cube_top_pos) > self.config.d_max:
-      return concept.Outcome.PRISM_TOO_FAR_FROM_CUBE
-    if world.contacts[world_module.CONTACT_PRISM_TABLE] > 0:
-      return concept.Outcome.PRISM_TOUCHED_TABLE
-    return None
+    def failure(self, world, context):
+        del context  # Unused.
+        if geometry.distance(world.prism_bottom_pos, world.cube_top_pos) > self.config.d_max:
+            return concept.Outcome.PRISM_TOO_FAR_FROM_CUBE
+        if world.contacts[world_module.CONTACT_PRISM_TABLE] > 0:
+            return concept.Outcome.PRISM_TOUCHED_TABLE
+        return None
 
-  def reward(self, world, context, t):
-    del context  # Unused.
-    c = self.config
-    decay = concept.step_decay(t, c.step_limit)
-    d, theta_xy, theta_z = self.errors(world)
-    if self._stacked(d, theta_xy, world):
-      return decay * c.bonus
-    r_theta = 1.0 - (0.5 * (theta_xy / self._theta_xy_max + theta_z / 90.0)) ** c.alpha_theta
-    r_d = 1.0 - (min(d, c.d_max) / c.d_max) ** c.alpha_d
-    return decay * (c.w_theta * r_theta + c.w_d * r_d)
+    def reward(self, world, context, t):
+        del context  # Unused.
+        c = self.config
+        decay = concept.step_decay(t, c.step_limit)
+        d, theta_xy, theta_z = self.errors(world)
+        if self._stacked(d, theta_xy, world):
+            return decay * c.bonus
+        r_theta = 1.0 - (0.5 * (theta_xy / self._theta_xy_max + theta_z / 90.0)) ** c.alpha_theta
+        r_d = 1.0 - (min(d, c.d_max) / c.d_max) ** c.alpha_d
+        return decay * (c.w_theta * r_theta + c.w_d * r_d)
 
-  def reward_bounds(self):
-    return 0.0, self.config.bonus
+    def reward_bounds(self):
+        return 0.0, self.config.bonus
 
 
 _CLOSE_COMMAND = 1.0  # Finger velocity command while forming the reference grasp, in rad/s.
@@ -123,85 +123,85 @@ _HOLD_STEPS = 20  # Physics steps at the holding command before the grasp is rec
 
 
 class ReferenceGrasp:
-  """A grasp of the prism formed once in simulation, then reused to start every Stack episode.
+    """A grasp of the prism formed once in simulation, then reused to start every Stack episode.
 
-  Forming a grasp takes about 2 s of simulated closing; a reset cannot afford that. So the first reset
-  closes the hand on a prism resting on the table, pinch point 1.5 cm above its centre, and records
-  the finger angles and the prism's pose in the pinch frame. Later resets place hand, fingers and prism
-  in that same relative configuration, contacts included, wherever the episode wants the prism held.
-  """
+    Forming a grasp takes about 2 s of simulated closing; a reset cannot afford that. So the first reset
+    closes the hand on a prism resting on the table, pinch point 1.5 cm above its centre, and records
+    the finger angles and the prism's pose in the pinch frame. Later resets place hand, fingers and prism
+    in that same relative configuration, contacts included, wherever the episode wants the prism held.
+    """
 
-  def __init__(self):
-    self.finger_qpos = None
-    self.prism_pos_in_pinch = None
-    self.prism_quat_in_pinch = None
+    def __init__(self):
+        self.finger_qpos = None
+        self.prism_pos_in_pinch = None
+        self.prism_quat_in_pinch = None
 
-  def ensure(self, physics, world, poser, random_state, grip_command):
-    if self.finger_qpos is not None:
-      return
-    pre_grasp_height = orient.OrientConfig().pre_grasp_height
-    prism_centre = np.array([*constants.PRISM_NOMINAL_XY, constants.PRISM_HALF_SIZE[2]])
-    initializers.place_props_on_table(physics, world, [*constants.PRISM_NOMINAL_XY, 0.],
-                                      [*constants.CUBE_NOMINAL_XY, 0.])
-    arm_qpos = poser.solve(physics, prism_centre + [0., 0., pre_grasp_height],
-                           initializers.pinch_down_quat(0.))
-    initializers.set_arm(physics, world, arm_qpos, constants.FINGERS_OPEN_QPOS, random_state,
-                         noise=False)
-    grip = np.zeros(constants.NUM_JOINTS)
-    grip[constants.NUM_ARM_JOINTS:] = _CLOSE_COMMAND
-    initializers.settle(physics, world, grip, num_steps=_CLOSE_STEPS)
-    grip[constants.NUM_ARM_JOINTS:] = grip_command
-    initializers.settle(physics, world, grip, num_steps=_HOLD_STEPS)
-    state = world.snapshot(physics)
-    if not state.contacts[world_module.CONTACT_PRISM_HAND]:
-      raise RuntimeError('the reference grasp did not close on the prism')
-    pinch_rotation = state.pinch_xmat.reshape(3, 3)
-    self.finger_qpos = state.joint_pos[constants.NUM_ARM_JOINTS:].copy()
-    self.prism_pos_in_pinch = pinch_rotation.T @ (state.prism_pos - state.pinch_pos)
-    pinch_quat = np.empty(4)
-    mujoco.mju_mat2Quat(pinch_quat, state.pinch_xmat)
-    self.prism_quat_in_pinch = np.empty(4)
-    mujoco.mju_mulQuat(self.prism_quat_in_pinch, _conjugate(pinch_quat), state.prism_quat)
+    def ensure(self, physics, world, poser, random_state, grip_command):
+        if self.finger_qpos is not None:
+            return
+        pre_grasp_height = orient.OrientConfig().pre_grasp_height
+        prism_centre = np.array([*constants.PRISM_NOMINAL_XY, constants.PRISM_HALF_SIZE[2]])
+        initializers.place_props_on_table(physics, world, [*constants.PRISM_NOMINAL_XY, 0.],
+                                          [*constants.CUBE_NOMINAL_XY, 0.])
+        arm_qpos = poser.solve(physics, prism_centre + [0., 0., pre_grasp_height],
+                               initializers.pinch_down_quat(0.))
+        initializers.set_arm(physics, world, arm_qpos, constants.FINGERS_OPEN_QPOS, random_state,
+                             noise=False)
+        grip = np.zeros(constants.NUM_JOINTS)
+        grip[constants.NUM_ARM_JOINTS:] = _CLOSE_COMMAND
+        initializers.settle(physics, world, grip, num_steps=_CLOSE_STEPS)
+        grip[constants.NUM_ARM_JOINTS:] = grip_command
+        initializers.settle(physics, world, grip, num_steps=_HOLD_STEPS)
+        state = world.snapshot(physics)
+        if not state.contacts[world_module.CONTACT_PRISM_HAND]:
+            raise RuntimeError('the reference grasp did not close on the prism')
+        pinch_rotation = state.pinch_xmat.reshape(3, 3)
+        self.finger_qpos = state.joint_pos[constants.NUM_ARM_JOINTS:].copy()
+        self.prism_pos_in_pinch = pinch_rotation.T @ (state.prism_pos - state.pinch_pos)
+        pinch_quat = np.empty(4)
+        mujoco.mju_mat2Quat(pinch_quat, state.pinch_xmat)
+        self.prism_quat_in_pinch = np.empty(4)
+        mujoco.mju_mulQuat(self.prism_quat_in_pinch, _conjugate(pinch_quat), state.prism_quat)
 
-  def place(self, physics, world, poser, random_state, prism_centre, prism_yaw):
-    """Puts the hand around the prism so that the prism's centre is at `prism_centre`, yaw `prism_yaw`."""
-    pinch_quat = initializers.pinch_down_quat(prism_yaw)
-    pinch_rotation = np.empty(9)
-    mujoco.mju_quat2Mat(pinch_rotation, pinch_quat)
-    pinch = prism_centre - pinch_rotation.reshape(3, 3) @ self.prism_pos_in_pinch
-    arm_qpos = poser.solve(physics, pinch, pinch_quat)
-    initializers.set_arm(physics, world, arm_qpos, self.finger_qpos, random_state, noise=False)
-    prism_quat = np.empty(4)
-    mujoco.mju_mulQuat(prism_quat, pinch_quat, self.prism_quat_in_pinch)
-    indices = world.indices
-    # The IK residual is below a micrometre, so the prism sits in the fingers as it did when recorded.
-    mujoco.mj_kinematics(physics.model.ptr, physics.data.ptr)
-    actual_pinch = physics.data.site_xpos[indices['pinch']]
-    actual_rotation = physics.data.site_xmat[indices['pinch']].reshape(3, 3)
-    initializers.set_free_body(physics, indices['prism_qpos'], indices['prism_qvel'],
-                               actual_pinch + actual_rotation @ self.prism_pos_in_pinch, prism_quat)
+    def place(self, physics, world, poser, random_state, prism_centre, prism_yaw):
+        """Puts the hand around the prism so that the prism's centre is at `prism_centre`, yaw `prism_yaw`."""
+        pinch_quat = initializers.pinch_down_quat(prism_yaw)
+        pinch_rotation = np.empty(9)
+        mujoco.mju_quat2Mat(pinch_rotation, pinch_quat)
+        pinch = prism_centre - pinch_rotation.reshape(3, 3) @ self.prism_pos_in_pinch
+        arm_qpos = poser.solve(physics, pinch, pinch_quat)
+        initializers.set_arm(physics, world, arm_qpos, self.finger_qpos, random_state, noise=False)
+        prism_quat = np.empty(4)
+        mujoco.mju_mulQuat(prism_quat, pinch_quat, self.prism_quat_in_pinch)
+        indices = world.indices
+        # The IK residual is below a micrometre, so the prism sits in the fingers as it did when recorded.
+        mujoco.mj_kinematics(physics.model.ptr, physics.data.ptr)
+        actual_pinch = physics.data.site_xpos[indices['pinch']]
+        actual_rotation = physics.data.site_xmat[indices['pinch']].reshape(3, 3)
+        initializers.set_free_body(physics, indices['prism_qpos'], indices['prism_qvel'],
+                                   actual_pinch + actual_rotation @ self.prism_pos_in_pinch, prism_quat)
 
 
 def _conjugate(quat):
-  return quat * np.array([1., -1., -1., -1.])
+    return quat * np.array([1., -1., -1., -1.])
 
 
 def start_state(config: StackConfig):
-  """Where Staging-2 ends: the prism held in the working area above the cube."""
-  definition = StackConcept(config)
-  grasp = ReferenceGrasp()
+    """Where Staging-2 ends: the prism held in the working area above the cube."""
+    definition = StackConcept(config)
+    grasp = ReferenceGrasp()
 
-  def initialize(physics, world, poser, random_state):
-    grasp.ensure(physics, world, poser, random_state, config.finger_close_command)
-    prism, cube = initializers.sample_prop_poses(random_state)
-    initializers.place_props_on_table(physics, world, prism, cube)
-    cube_top = np.array([cube[0], cube[1], 2 * constants.CUBE_HALF_SIZE])
-    prism_centre = (cube_top + np.array([0., 0., config.start_height + constants.PRISM_HALF_SIZE[2]])
-                    + initializers.uniform_in_ball(random_state, config.start_range))
-    prism_yaw = cube[2] + random_state.uniform(-1, 1) * config.start_yaw_range
-    grasp.place(physics, world, poser, random_state, prism_centre, prism_yaw)
-    initializers.settle(physics, world, definition.hard_coded_velocities(),
-                        num_steps=initializers.SETTLE_STEPS)
-    initializers.add_joint_velocity_noise(physics, world, random_state)
+    def initialize(physics, world, poser, random_state):
+        grasp.ensure(physics, world, poser, random_state, config.finger_close_command)
+        prism, cube = initializers.sample_prop_poses(random_state)
+        initializers.place_props_on_table(physics, world, prism, cube)
+        cube_top = np.array([cube[0], cube[1], 2 * constants.CUBE_HALF_SIZE])
+        prism_centre = (cube_top + np.array([0., 0., config.start_height + constants.PRISM_HALF_SIZE[2]])
+                        + initializers.uniform_in_ball(random_state, config.start_range))
+        prism_yaw = cube[2] + random_state.uniform(-1, 1) * config.start_yaw_range
+        grasp.place(physics, world, poser, random_state, prism_centre, prism_yaw)
+        initializers.settle(physics, world, definition.hard_coded_velocities(),
+                            num_steps=initializers.SETTLE_STEPS)
+        initializers.add_joint_velocity_noise(physics, world, random_state)
 
-  return initialize
+    return initialize

@@ -7,21 +7,21 @@ _BOUND_TOLERANCE = 1e-6  # Float round-off allowed past a bound, in the action's
 
 
 def validate_action(action, spec: specs.BoundedArray) -> np.ndarray:
-  """Returns `action` as a float array, raising ValueError if its shape, values or range are wrong.
+    """Returns `action` as a float array, raising ValueError if its shape, values or range are wrong.
 
-  Actions are never clipped here: an out-of-range command is the caller's bug (clip with
-  `np.clip(action, spec.minimum, spec.maximum)` if that is what you mean), and MuJoCo's own ctrlrange
-  clamp would hide it.
-  """
-  action = np.asarray(action, dtype=np.float64)
-  if action.shape != spec.shape:
-    raise ValueError(f'action has shape {action.shape}, expected {spec.shape} ({spec.name})')
-  # One pass for the common case: NaN fails both comparisons, so it lands in the checks below.
-  if ((action >= spec.minimum - _BOUND_TOLERANCE) & (action <= spec.maximum + _BOUND_TOLERANCE)).all():
-    return action
-  if not np.all(np.isfinite(action)):
-    raise ValueError(f'action contains NaN or infinite values: {action}')
-  bad = np.flatnonzero((action < spec.minimum - _BOUND_TOLERANCE) |
-                       (action > spec.maximum + _BOUND_TOLERANCE))
-  raise ValueError(f'action entries {bad.tolist()} are outside the spec bounds '
-                   f'[{spec.minimum[bad]}, {spec.maximum[bad]}]: {action[bad]}')
+    Actions are never clipped here: an out-of-range command is the caller's bug (clip with
+    `np.clip(action, spec.minimum, spec.maximum)` if that is what you mean), and MuJoCo's own ctrlrange
+    clamp would hide it.
+    """
+    action = np.asarray(action, dtype=np.float64)
+    if action.shape != spec.shape:
+        raise ValueError(f'action has shape {action.shape}, expected {spec.shape} ({spec.name})')
+    # One pass for the common case: NaN fails both comparisons, so it lands in the checks below.
+    if ((action >= spec.minimum - _BOUND_TOLERANCE) & (action <= spec.maximum + _BOUND_TOLERANCE)).all():
+        return action
+    if not np.all(np.isfinite(action)):
+        raise ValueError(f'action contains NaN or infinite values: {action}')
+    bad = np.flatnonzero((action < spec.minimum - _BOUND_TOLERANCE) |
+                         (action > spec.maximum + _BOUND_TOLERANCE))
+    raise ValueError(f'action entries {bad.tolist()} are outside the spec bounds '
+                     f'[{spec.minimum[bad]}, {spec.maximum[bad]}]: {action[bad]}')

@@ -6,12 +6,12 @@ from tasks.shared import assets
 
 
 class TableTop(composer.Arena):
-  """The arena every JACO task is built in; its MJCF options set the physics timestep."""
+    """The arena every JACO task is built in; its MJCF options set the physics timestep."""
 
-  def _build(self, name='table_top'):
-    super()._build(name=name, xml_path=assets.asset_path('arena.xml'))
+    def _build(self, name='table_top'):
+        super()._build(name=name, xml_path=assets.asset_path('arena.xml'))
 
-  @property
-  def table(self):
-    """The table-top plane geom."""
-    return self.mjcf_model.find('geom', 'table')
+    @property
+    def table(self):
+        """The table-top plane geom."""
+        return self.mjcf_model.find('geom', 'table')

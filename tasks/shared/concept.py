@@ -20,23 +20,23 @@ from tasks.shared import world as world_module
 
 
 class Outcome(str, enum.Enum):
-  """How an episode (or one run of a concept) ended."""
-  SUCCESS = 'success'
-  TIME_LIMIT = 'time_limit'
-  HAND_TOO_FAR = 'hand_too_far'  # Orient, Lift: the pinch point left the region around the prism.
-  PRISM_TIPPED = 'prism_tipped'  # Orient: the prism tipped more than the limit.
-  PRISM_LEFT_CYLINDER = 'prism_left_cylinder'  # Lift: the prism slid outside the lift cylinder.
-  PRISM_TOO_FAR_FROM_CUBE = 'prism_too_far_from_cube'  # Stack.
-  PRISM_TOUCHED_TABLE = 'prism_touched_table'  # Stack: the prism touched the ground.
-  PRISM_OFF_TABLE = 'prism_off_table'  # Grasp-and-Stack: the prism left the workspace.
-  # Concept networks: a selector with no child valid here, and a child chosen outside its region
-  # (the paper's no-op variant).
-  NO_VALID_CHILD = 'no_valid_child'
-  CHOSEN_OUTSIDE_REGION = 'chosen_outside_region'
+    """How an episode (or one run of a concept) ended."""
+    SUCCESS = 'success'
+    TIME_LIMIT = 'time_limit'
+    HAND_TOO_FAR = 'hand_too_far'  # Orient, Lift: the pinch point left the region around the prism.
+    PRISM_TIPPED = 'prism_tipped'  # Orient: the prism tipped more than the limit.
+    PRISM_LEFT_CYLINDER = 'prism_left_cylinder'  # Lift: the prism slid outside the lift cylinder.
+    PRISM_TOO_FAR_FROM_CUBE = 'prism_too_far_from_cube'  # Stack.
+    PRISM_TOUCHED_TABLE = 'prism_touched_table'  # Stack: the prism touched the ground.
+    PRISM_OFF_TABLE = 'prism_off_table'  # Grasp-and-Stack: the prism left the workspace.
+    # Concept networks: a selector with no child valid here, and a child chosen outside its region
+    # (the paper's no-op variant).
+    NO_VALID_CHILD = 'no_valid_child'
+    CHOSEN_OUTSIDE_REGION = 'chosen_outside_region'
 
-  @property
-  def is_failure(self) -> bool:
-    return self not in (Outcome.SUCCESS, Outcome.TIME_LIMIT)
+    @property
+    def is_failure(self) -> bool:
+        return self not in (Outcome.SUCCESS, Outcome.TIME_LIMIT)
 
 
 ARM_JOINTS = tuple(range(constants.NUM_ARM_JOINTS))
@@ -46,114 +46,114 @@ _JOINT_NAMES = tuple(f'joint_{i}' for i in range(1, 7)) + ('finger_1', 'finger_2
 
 
 def joint_sin_cos(joint_pos: np.ndarray) -> np.ndarray:
-  """Sines then cosines of joint angles: continuous across the unlimited joints' wrap."""
-  return np.concatenate([np.sin(joint_pos), np.cos(joint_pos)])
+    """Sines then cosines of joint angles: continuous across the unlimited joints' wrap."""
+    return np.concatenate([np.sin(joint_pos), np.cos(joint_pos)])
 
 
 def step_decay(t: int, step_limit: int) -> float:
-  """The appendix's time decay gamma_t = 1 - t / t_max, with t the 0-based index of the step."""
-  return 1.0 - t / step_limit
+    """The appendix's time decay gamma_t = 1 - t / t_max, with t the 0-based index of the step."""
+    return 1.0 - t / step_limit
 
 
 class ConceptDefinition(abc.ABC):
-  """A control concept's state, action, reward, terminals and validity, given its frozen config.
+    """A control concept's state, action, reward, terminals and validity, given its frozen config.
 
-  Subclasses set `name`, `controlled_joints` (indices into the nine joints that the policy commands)
-  and implement the abstract methods. `context` is what a concept remembers from the state in which it
-  was activated (Lift's prism start position); `t` is the 0-based index of the concept's current step.
-  """
+    Subclasses set `name`, `controlled_joints` (indices into the nine joints that the policy commands)
+    and implement the abstract methods. `context` is what a concept remembers from the state in which it
+    was activated (Lift's prism start position); `t` is the 0-based index of the concept's current step.
+    """
 
-  name: str = ''
-  controlled_joints: tuple = ()
+    name: str = ''
+    controlled_joints: tuple = ()
 
-  def __init__(self, config):
-    self.config = config
+    def __init__(self, config):
+        self.config = config
 
-  @property
-  def step_limit(self) -> int:
-    return self.config.step_limit
+    @property
+    def step_limit(self) -> int:
+        return self.config.step_limit
 
-  # Actions.
-  def action_spec(self) -> specs.BoundedArray:
-    limits = _JOINT_LIMITS[list(self.controlled_joints)]
-    names = '\t'.join(_JOINT_NAMES[i] for i in self.controlled_joints)
-    return specs.BoundedArray(shape=(len(self.controlled_joints),), dtype=np.float64,
-                              minimum=-limits, maximum=limits, name=names)
+    # Actions.
+    def action_spec(self) -> specs.BoundedArray:
+        limits = _JOINT_LIMITS[list(self.controlled_joints)]
+        names = '\t'.join(_JOINT_NAMES[i] for i in self.controlled_joints)
+        return specs.BoundedArray(shape=(len(self.controlled_joints),), dtype=np.float64,
+                                  minimum=-limits, maximum=limits, name=names)
 
-  def joint_velocities(self, action: np.ndarray) -> np.ndarray:
-    """The nine target joint velocities: the policy's action plus the concept's hard-coded parts."""
-    velocities = self.hard_coded_velocities()
-    velocities[list(self.controlled_joints)] = action
-    return velocities
+    def joint_velocities(self, action: np.ndarray) -> np.ndarray:
+        """The nine target joint velocities: the policy's action plus the concept's hard-coded parts."""
+        velocities = self.hard_coded_velocities()
+        velocities[list(self.controlled_joints)] = action
+        return velocities
 
-  @abc.abstractmethod
-  def hard_coded_velocities(self) -> np.ndarray:
-    """Nine velocities for the joints the policy does not command (entries it commands are ignored)."""
+    @abc.abstractmethod
+    def hard_coded_velocities(self) -> np.ndarray:
+        """Nine velocities for the joints the policy does not command (entries it commands are ignored)."""
 
-  # State.
-  def begin(self, world: world_module.WorldState) -> Mapping[str, Any]:
-    """What the concept remembers from the state it starts in. Default: nothing."""
-    del world  # Unused.
-    return {}
+    # State.
+    def begin(self, world: world_module.WorldState) -> Mapping[str, Any]:
+        """What the concept remembers from the state it starts in. Default: nothing."""
+        del world  # Unused.
+        return {}
 
-  @abc.abstractmethod
-  def features(self, world: world_module.WorldState, context) -> 'collections.OrderedDict[str, np.ndarray]':
-    """The concept's Table 1 state, as named float arrays in a fixed order."""
+    @abc.abstractmethod
+    def features(self, world: world_module.WorldState, context) -> 'collections.OrderedDict[str, np.ndarray]':
+        """The concept's Table 1 state, as named float arrays in a fixed order."""
 
-  def state(self, world: world_module.WorldState, context) -> np.ndarray:
-    """The concept's state as one flat vector (its features concatenated in order)."""
-    return np.concatenate(list(self.features(world, context).values()))
+    def state(self, world: world_module.WorldState, context) -> np.ndarray:
+        """The concept's state as one flat vector (its features concatenated in order)."""
+        return np.concatenate(list(self.features(world, context).values()))
 
-  def feature_specs(self) -> 'collections.OrderedDict[str, specs.Array]':
-    return collections.OrderedDict(
-        (name, specs.Array(shape=(size,), dtype=np.float64, name=name))
-        for name, size in self.feature_sizes().items())
+    def feature_specs(self) -> 'collections.OrderedDict[str, specs.Array]':
+        return collections.OrderedDict(
+            (name, specs.Array(shape=(size,), dtype=np.float64, name=name))
+            for name, size in self.feature_sizes().items())
 
-  @abc.abstractmethod
-  def feature_sizes(self) -> 'collections.OrderedDict[str, int]':
-    """The size of each feature, in the order `features` returns them."""
+    @abc.abstractmethod
+    def feature_sizes(self) -> 'collections.OrderedDict[str, int]':
+        """The size of each feature, in the order `features` returns them."""
 
-  # Reward, terminals, validity.
-  @abc.abstractmethod
-  def reward(self, world: world_module.WorldState, context, t: int) -> float:
-    """Appendix A's shaped reward for the step with 0-based index `t`."""
+    # Reward, terminals, validity.
+    @abc.abstractmethod
+    def reward(self, world: world_module.WorldState, context, t: int) -> float:
+        """Appendix A's shaped reward for the step with 0-based index `t`."""
 
-  @abc.abstractmethod
-  def reward_bounds(self) -> tuple:
-    """(lowest, highest) reward a step can earn."""
+    @abc.abstractmethod
+    def reward_bounds(self) -> tuple:
+        """(lowest, highest) reward a step can earn."""
 
-  @abc.abstractmethod
-  def succeeded(self, world: world_module.WorldState, context) -> bool:
-    """The concept's goal (Appendix B's success terminal)."""
+    @abc.abstractmethod
+    def succeeded(self, world: world_module.WorldState, context) -> bool:
+        """The concept's goal (Appendix B's success terminal)."""
 
-  @abc.abstractmethod
-  def failure(self, world: world_module.WorldState, context) -> Optional[Outcome]:
-    """The failure terminal that holds, if any: the state has left the concept's validity region."""
+    @abc.abstractmethod
+    def failure(self, world: world_module.WorldState, context) -> Optional[Outcome]:
+        """The failure terminal that holds, if any: the state has left the concept's validity region."""
 
-  def can_start(self, world: world_module.WorldState) -> bool:
-    """Whether the concept may be activated in `world` (its validity region for starting)."""
-    context = self.begin(world)
-    return self.failure(world, context) is None and not self.succeeded(world, context)
+    def can_start(self, world: world_module.WorldState) -> bool:
+        """Whether the concept may be activated in `world` (its validity region for starting)."""
+        context = self.begin(world)
+        return self.failure(world, context) is None and not self.succeeded(world, context)
 
-  def outcome(self, world: world_module.WorldState, context, steps_taken: int) -> Optional[Outcome]:
-    """How the concept's run ends after `steps_taken` steps, or None while it goes on."""
-    if self.succeeded(world, context):
-      return Outcome.SUCCESS
-    failure = self.failure(world, context)
-    if failure is not None:
-      return failure
-    if steps_taken >= self.step_limit:
-      return Outcome.TIME_LIMIT
-    return None
+    def outcome(self, world: world_module.WorldState, context, steps_taken: int) -> Optional[Outcome]:
+        """How the concept's run ends after `steps_taken` steps, or None while it goes on."""
+        if self.succeeded(world, context):
+            return Outcome.SUCCESS
+        failure = self.failure(world, context)
+        if failure is not None:
+            return failure
+        if steps_taken >= self.step_limit:
+            return Outcome.TIME_LIMIT
+        return None
 
 
 def check_bonus(name: str, bonus: float, best_shaped_reward: float, step_limit: int):
-  """Raises unless `bonus` beats staying in the best shaped state for the rest of the episode.
+    """Raises unless `bonus` beats staying in the best shaped state for the rest of the episode.
 
-  With gamma_t = 1 - t/T, succeeding at step t earns gamma_t * bonus while staying earns
-  sum_{k>=t} gamma_k * best = gamma_t * best * (T - t + 1) / 2, which is largest at t = 0.
-  """
-  bound = best_shaped_reward * (step_limit + 1) / 2
-  if not bonus > bound:
-    raise ValueError(f'`{name}` = {bonus} must exceed {bound}, what staying in the best shaped state '
-                     f'for the rest of a {step_limit}-step episode earns')
+    With gamma_t = 1 - t/T, succeeding at step t earns gamma_t * bonus while staying earns
+    sum_{k>=t} gamma_k * best = gamma_t * best * (T - t + 1) / 2, which is largest at t = 0.
+    """
+    bound = best_shaped_reward * (step_limit + 1) / 2
+    if not bonus > bound:
+        raise ValueError(f'`{name}` = {bonus} must exceed {bound}, what staying in the best shaped state '
+                         f'for the rest of a {step_limit}-step episode earns')

@@ -17,130 +17,130 @@ StartState = Callable[..., None]
 
 
 class ConceptTask(composer.Task):
-  """Runs a `ConceptDefinition` as a dm_control composer task.
+    """Runs a `ConceptDefinition` as a dm_control composer task.
 
-  Observations are the concept's state features (and, with `observe_world_state`, the whole
-  `WorldState` as one flat `world_state` vector, which concept networks read); the action is the concept's action; rewards, episode
-  ends and discounts are the definition's (discount 0 on success or failure, 1 on the time limit, which
-  is a truncation). After each episode `outcome` says how it ended.
-  """
+    Observations are the concept's state features (and, with `observe_world_state`, the whole
+    `WorldState` as one flat `world_state` vector, which concept networks read); the action is the concept's action; rewards, episode
+    ends and discounts are the definition's (discount 0 on success or failure, 1 on the time limit, which
+    is a truncation). After each episode `outcome` says how it ended.
+    """
 
-  def __init__(self, definition: concept_module.ConceptDefinition, world: world_module.World,
-               start_state: StartState, observe_world_state: bool = False):
-    self._definition = definition
-    self._world = world
-    self._start_state = start_state
-    self._poser = initializers.ArmPoser(world)
-    self._action_spec = definition.action_spec()
-    self.set_timesteps(control_timestep=constants.CONTROL_TIMESTEP,
-                       physics_timestep=constants.PHYSICS_TIMESTEP)
-    self._state = None
-    self._context = None
-    self._features = None
-    self._steps_taken = 0
-    self._outcome = None
-    self._task_observables = {}
-    self._observe_world_state = observe_world_state
-    names = list(definition.feature_sizes())
-    if observe_world_state:
-      names.append(world_module.WORLD_STATE_KEY)
-    for name in names:
-      obs = observable.Generic(lambda physics, name=name: self._features[name])
-      obs.enabled = True
-      self._task_observables[name] = obs
+    def __init__(self, definition: concept_module.ConceptDefinition, world: world_module.World,
+                 start_state: StartState, observe_world_state: bool = False):
+        self._definition = definition
+        self._world = world
+        self._start_state = start_state
+        self._poser = initializers.ArmPoser(world)
+        self._action_spec = definition.action_spec()
+        self.set_timesteps(control_timestep=constants.CONTROL_TIMESTEP,
+                           physics_timestep=constants.PHYSICS_TIMESTEP)
+        self._state = None
+        self._context = None
+        self._features = None
+        self._steps_taken = 0
+        self._outcome = None
+        self._task_observables = {}
+        self._observe_world_state = observe_world_state
+        names = list(definition.feature_sizes())
+        if observe_world_state:
+            names.append(world_module.WORLD_STATE_KEY)
+        for name in names:
+            obs = observable.Generic(lambda physics, name=name: self._features[name])
+            obs.enabled = True
+            self._task_observables[name] = obs
 
-  @property
-  def root_entity(self):
-    return self._world.arena
+    @property
+    def root_entity(self):
+        return self._world.arena
 
-  @property
-  def world(self) -> world_module.World:
-    return self._world
+    @property
+    def world(self) -> world_module.World:
+        return self._world
 
-  @property
-  def poser(self) -> initializers.ArmPoser:
-    """The IK solver this task's start states use."""
-    return self._poser
+    @property
+    def poser(self) -> initializers.ArmPoser:
+        """The IK solver this task's start states use."""
+        return self._poser
 
-  @property
-  def definition(self) -> concept_module.ConceptDefinition:
-    return self._definition
+    @property
+    def definition(self) -> concept_module.ConceptDefinition:
+        return self._definition
 
-  @property
-  def task_observables(self):
-    return self._task_observables
+    @property
+    def task_observables(self):
+        return self._task_observables
 
-  @property
-  def world_state(self) -> Optional[world_module.WorldState]:
-    """The snapshot after the latest step or reset."""
-    return self._state
+    @property
+    def world_state(self) -> Optional[world_module.WorldState]:
+        """The snapshot after the latest step or reset."""
+        return self._state
 
-  @property
-  def context(self):
-    return self._context
+    @property
+    def context(self):
+        return self._context
 
-  @property
-  def steps_taken(self) -> int:
-    return self._steps_taken
+    @property
+    def steps_taken(self) -> int:
+        return self._steps_taken
 
-  @property
-  def outcome(self) -> Optional[concept_module.Outcome]:
-    """How the current episode ended: success, the failure terminal that ended it, or the time limit."""
-    return self._outcome
+    @property
+    def outcome(self) -> Optional[concept_module.Outcome]:
+        """How the current episode ended: success, the failure terminal that ended it, or the time limit."""
+        return self._outcome
 
-  def action_spec(self, physics):
-    del physics  # Unused.
-    return self._action_spec
+    def action_spec(self, physics):
+        del physics  # Unused.
+        return self._action_spec
 
-  def after_compile(self, physics, random_state):
-    del random_state  # Unused.
-    self._world.bind(physics)
-    self._observe(physics, begin=True)  # The observation updater reads shapes at compile time.
+    def after_compile(self, physics, random_state):
+        del random_state  # Unused.
+        self._world.bind(physics)
+        self._observe(physics, begin=True)  # The observation updater reads shapes at compile time.
 
-  def initialize_episode(self, physics, random_state):
-    self._start_state(physics, self._world, self._poser, random_state)
-    self._steps_taken = 0
-    self._outcome = None
-    self._observe(physics, begin=True)
+    def initialize_episode(self, physics, random_state):
+        self._start_state(physics, self._world, self._poser, random_state)
+        self._steps_taken = 0
+        self._outcome = None
+        self._observe(physics, begin=True)
 
-  def before_step(self, physics, action, random_state):
-    del random_state  # Unused.
-    action = actions.validate_action(action, self._action_spec)
-    physics.data.ctrl[self._world.indices['ctrl']] = self._definition.joint_velocities(action)
+    def before_step(self, physics, action, random_state):
+        del random_state  # Unused.
+        action = actions.validate_action(action, self._action_spec)
+        physics.data.ctrl[self._world.indices['ctrl']] = self._definition.joint_velocities(action)
 
-  def after_step(self, physics, random_state):
-    del random_state  # Unused.
-    self._steps_taken += 1
-    self._observe(physics)
-    self._outcome = self._definition.outcome(self._state, self._context, self._steps_taken)
+    def after_step(self, physics, random_state):
+        del random_state  # Unused.
+        self._steps_taken += 1
+        self._observe(physics)
+        self._outcome = self._definition.outcome(self._state, self._context, self._steps_taken)
 
-  def _observe(self, physics, begin=False):
-    self._state = self._world.snapshot(physics)
-    if begin:
-      self._context = self._definition.begin(self._state)
-    self._features = self.features(self._state)
+    def _observe(self, physics, begin=False):
+        self._state = self._world.snapshot(physics)
+        if begin:
+            self._context = self._definition.begin(self._state)
+        self._features = self.features(self._state)
 
-  def features(self, state):
-    """The observation's arrays for `state`: the concept's features, then the flat world state if
-    this task exposes it."""
-    features = self._definition.features(state, self._context)
-    if self._observe_world_state:
-      features[world_module.WORLD_STATE_KEY] = world_module.flatten_world_state(state)
-    return features
+    def features(self, state):
+        """The observation's arrays for `state`: the concept's features, then the flat world state if
+        this task exposes it."""
+        features = self._definition.features(state, self._context)
+        if self._observe_world_state:
+            features[world_module.WORLD_STATE_KEY] = world_module.flatten_world_state(state)
+        return features
 
-  def get_reward(self, physics):
-    del physics  # Unused.
-    return self._definition.reward(self._state, self._context, self._steps_taken - 1)
+    def get_reward(self, physics):
+        del physics  # Unused.
+        return self._definition.reward(self._state, self._context, self._steps_taken - 1)
 
-  def get_reward_spec(self):
-    return None
+    def get_reward_spec(self):
+        return None
 
-  def should_terminate_episode(self, physics):
-    del physics  # Unused.
-    return self._outcome is not None
+    def should_terminate_episode(self, physics):
+        del physics  # Unused.
+        return self._outcome is not None
 
-  def get_discount(self, physics):
-    del physics  # Unused.
-    if self._outcome is not None and self._outcome is not concept_module.Outcome.TIME_LIMIT:
-      return 0.0
-    return 1.0
+    def get_discount(self, physics):
+        del physics  # Unused.
+        if self._outcome is not None and self._outcome is not concept_module.Outcome.TIME_LIMIT:
+            return 0.0
+        return 1.0

@@ -23,130 +23,130 @@ import numpy as np
 
 
 class FastEnvironment(composer.Environment):
-  """`composer.Environment` with one `physics.step(nstep)` and one observation update per step."""
+    """`composer.Environment` with one `physics.step(nstep)` and one observation update per step."""
 
-  def __init__(self, task, random_state=None, **kwargs):
-    kwargs.setdefault('strip_singleton_obs_buffer_dim', True)
-    kwargs.setdefault('max_reset_attempts', 5)  # A start state whose IK fails is redrawn.
-    super().__init__(task, random_state=random_state, recompile_mjcf_every_episode=False, **kwargs)
-    self._step_in_one_call = not self._has_substep_hooks()
+    def __init__(self, task, random_state=None, **kwargs):
+        kwargs.setdefault('strip_singleton_obs_buffer_dim', True)
+        kwargs.setdefault('max_reset_attempts', 5)  # A start state whose IK fails is redrawn.
+        super().__init__(task, random_state=random_state, recompile_mjcf_every_episode=False, **kwargs)
+        self._step_in_one_call = not self._has_substep_hooks()
 
-  def add_extra_hook(self, hook_name, hook_callable):
-    super().add_extra_hook(hook_name, hook_callable)
-    self._step_in_one_call = not self._has_substep_hooks()
+    def add_extra_hook(self, hook_name, hook_callable):
+        super().add_extra_hook(hook_name, hook_callable)
+        self._step_in_one_call = not self._has_substep_hooks()
 
-  def _make_observation_updater(self):
-    observables = self._task.observables
-    if all(_is_plain(obs) for obs in observables.values() if obs.enabled):
-      return LatestValueUpdater(observables)
-    return observation.Updater(observables, self._task.physics_steps_per_control_step,
-                               self._strip_singleton_obs_buffer_dim)
+    def _make_observation_updater(self):
+        observables = self._task.observables
+        if all(_is_plain(obs) for obs in observables.values() if obs.enabled):
+            return LatestValueUpdater(observables)
+        return observation.Updater(observables, self._task.physics_steps_per_control_step,
+                                   self._strip_singleton_obs_buffer_dim)
 
-  def _has_substep_hooks(self) -> bool:
-    hooks = self._hooks
-    return bool(not _callable_is_trivial(self._task.before_substep)
-                or not _callable_is_trivial(self._task.after_substep)
-                or hooks._before_substep.entity_hooks or hooks._before_substep.extra_hooks  # pylint: disable=protected-access
-                or hooks._after_substep.entity_hooks or hooks._after_substep.extra_hooks)  # pylint: disable=protected-access
+    def _has_substep_hooks(self) -> bool:
+        hooks = self._hooks
+        return bool(not _callable_is_trivial(self._task.before_substep)
+                    or not _callable_is_trivial(self._task.after_substep)
+                    or hooks._before_substep.entity_hooks or hooks._before_substep.extra_hooks  # pylint: disable=protected-access
+                    or hooks._after_substep.entity_hooks or hooks._after_substep.extra_hooks)  # pylint: disable=protected-access
 
-  def _step_physics(self):
-    """`physics.step(n_sub_steps)` without its context manager: the same MuJoCo calls and check.
+    def _step_physics(self):
+        """`physics.step(n_sub_steps)` without its context manager: the same MuJoCo calls and check.
 
-    Like dm_control's legacy step it finishes the step mj_step1 began, takes the rest with mj_step,
-    and ends with mj_step1 so that positions, contacts and sensors match the new state.
-    """
-    physics = self._physics
-    model, data = physics.model.ptr, physics.data.ptr
-    if not physics.legacy_step or model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:
-      physics.step(self._n_sub_steps)
-      return
-    warnings_before = data.warning.number.copy()
-    mujoco.mj_step2(model, data)
-    if self._n_sub_steps > 1:
-      mujoco.mj_step(model, data, self._n_sub_steps - 1)
-    mujoco.mj_step1(model, data)
-    new_warnings = data.warning.number > warnings_before
-    if new_warnings.any():
-      names = np.compress(new_warnings, list(mujoco.mjtWarning.__members__))
-      raise control.PhysicsError(f'Physics state is invalid. Warning(s) raised: {", ".join(names)}')
+        Like dm_control's legacy step it finishes the step mj_step1 began, takes the rest with mj_step,
+        and ends with mj_step1 so that positions, contacts and sensors match the new state.
+        """
+        physics = self._physics
+        model, data = physics.model.ptr, physics.data.ptr
+        if not physics.legacy_step or model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:
+            physics.step(self._n_sub_steps)
+            return
+        warnings_before = data.warning.number.copy()
+        mujoco.mj_step2(model, data)
+        if self._n_sub_steps > 1:
+            mujoco.mj_step(model, data, self._n_sub_steps - 1)
+        mujoco.mj_step1(model, data)
+        new_warnings = data.warning.number > warnings_before
+        if new_warnings.any():
+            names = np.compress(new_warnings, list(mujoco.mjtWarning.__members__))
+            raise control.PhysicsError(f'Physics state is invalid. Warning(s) raised: {", ".join(names)}')
 
-  def step(self, action):
-    """Updates the environment using the action and returns a `TimeStep`."""
-    if self._reset_next_step:
-      self._reset_next_step = False
-      return self.reset()
+    def step(self, action):
+        """Updates the environment using the action and returns a `TimeStep`."""
+        if self._reset_next_step:
+            self._reset_next_step = False
+            return self.reset()
 
-    self._hooks.before_step(self._physics_proxy, action, self._random_state)
-    self._observation_updater.prepare_for_next_control_step()
-    physics_is_divergent = False
-    try:
-      if self._step_in_one_call:
-        self._step_physics()
-      else:
-        for i in range(self._n_sub_steps):
-          self._substep(action)
-          if i < self._n_sub_steps - 1:
-            self._observation_updater.update()
-    except control.PhysicsError:
-      if self._raise_exception_on_physics_error:
-        raise
-      physics_is_divergent = True
-    self._hooks.after_step(self._physics_proxy, self._random_state)
-    self._observation_updater.update()
+        self._hooks.before_step(self._physics_proxy, action, self._random_state)
+        self._observation_updater.prepare_for_next_control_step()
+        physics_is_divergent = False
+        try:
+            if self._step_in_one_call:
+                self._step_physics()
+            else:
+                for i in range(self._n_sub_steps):
+                    self._substep(action)
+                    if i < self._n_sub_steps - 1:
+                        self._observation_updater.update()
+        except control.PhysicsError:
+            if self._raise_exception_on_physics_error:
+                raise
+            physics_is_divergent = True
+        self._hooks.after_step(self._physics_proxy, self._random_state)
+        self._observation_updater.update()
 
-    if physics_is_divergent:
-      reward, discount, terminating = 0.0, 0.0, True
-    else:
-      reward = self._task.get_reward(self._physics_proxy)
-      discount = self._task.get_discount(self._physics_proxy)
-      terminating = (self._task.should_terminate_episode(self._physics_proxy)
-                     or self._physics.time() >= self._time_limit)
-    obs = self._observation_updater.get_observation()
-    if not terminating:
-      return dm_env.TimeStep(dm_env.StepType.MID, reward, discount, obs)
-    self._reset_next_step = True
-    return dm_env.TimeStep(dm_env.StepType.LAST, reward, discount, obs)
+        if physics_is_divergent:
+            reward, discount, terminating = 0.0, 0.0, True
+        else:
+            reward = self._task.get_reward(self._physics_proxy)
+            discount = self._task.get_discount(self._physics_proxy)
+            terminating = (self._task.should_terminate_episode(self._physics_proxy)
+                           or self._physics.time() >= self._time_limit)
+        obs = self._observation_updater.get_observation()
+        if not terminating:
+            return dm_env.TimeStep(dm_env.StepType.MID, reward, discount, obs)
+        self._reset_next_step = True
+        return dm_env.TimeStep(dm_env.StepType.LAST, reward, discount, obs)
 
 
 def _is_plain(obs) -> bool:
-  """Whether an observable is a plain read of the latest state, with nothing to buffer."""
-  return (obs.update_interval == 1 and not obs.delay and obs.buffer_size in (None, 1)
-          and obs.aggregator is None)
+    """Whether an observable is a plain read of the latest state, with nothing to buffer."""
+    return (obs.update_interval == 1 and not obs.delay and obs.buffer_size in (None, 1)
+            and obs.aggregator is None)
 
 
 class LatestValueUpdater:
-  """The part of composer's observation `Updater` that plain observables need: read each once a step.
+    """The part of composer's observation `Updater` that plain observables need: read each once a step.
 
-  Same interface and same values as `observation.Updater` with singleton buffers stripped, without
-  the per-observable buffers and update schedules that composer keeps for delayed observables.
-  """
+    Same interface and same values as `observation.Updater` with singleton buffers stripped, without
+    the per-observable buffers and update schedules that composer keeps for delayed observables.
+    """
 
-  def __init__(self, observables):
-    self._observables = observables
-    self._callables = None
-    self._latest = None
+    def __init__(self, observables):
+        self._observables = observables
+        self._callables = None
+        self._latest = None
 
-  def reset(self, physics, random_state):
-    self._callables = collections.OrderedDict(
-        (name, obs.observation_callable(physics, random_state))
-        for name, obs in self._observables.items() if obs.enabled)
-    self.update()
+    def reset(self, physics, random_state):
+        self._callables = collections.OrderedDict(
+            (name, obs.observation_callable(physics, random_state))
+            for name, obs in self._observables.items() if obs.enabled)
+        self.update()
 
-  def prepare_for_next_control_step(self):
-    if self._callables is None:
-      raise RuntimeError('`reset` must be called before `prepare_for_next_control_step`.')
+    def prepare_for_next_control_step(self):
+        if self._callables is None:
+            raise RuntimeError('`reset` must be called before `prepare_for_next_control_step`.')
 
-  def update(self):
-    # Our observables build fresh arrays every step, so they are handed out without a copy.
-    self._latest = collections.OrderedDict(
-        (name, np.asarray(read())) for name, read in self._callables.items())
+    def update(self):
+        # Our observables build fresh arrays every step, so they are handed out without a copy.
+        self._latest = collections.OrderedDict(
+            (name, np.asarray(read())) for name, read in self._callables.items())
 
-  def get_observation(self):
-    if self._latest is None:
-      raise RuntimeError('`reset` must be called before `get_observation`.')
-    return self._latest
+    def get_observation(self):
+        if self._latest is None:
+            raise RuntimeError('`reset` must be called before `get_observation`.')
+        return self._latest
 
-  def observation_spec(self):
-    return collections.OrderedDict(
-        (name, specs.Array(shape=value.shape, dtype=value.dtype, name=name))
-        for name, value in self.get_observation().items())
+    def observation_spec(self):
+        return collections.OrderedDict(
+            (name, specs.Array(shape=value.shape, dtype=value.dtype, name=name))
+            for name, value in self.get_observation().items())

@@ -8,52 +8,52 @@ _AXIS_INDEX = {'x': 0, 'y': 1, 'z': 2}
 
 
 def axis_indices(axes) -> tuple:
-  """Maps axis names such as ('x', 'y') to column indices, rejecting unknown names."""
-  unknown = [a for a in axes if a not in ('x', 'y')]
-  if not axes or unknown:
-    raise ValueError(f'`grasp_axes` must be a non-empty subset of ("x", "y"): got {axes!r}')
-  return tuple(_AXIS_INDEX[a] for a in axes)
+    """Maps axis names such as ('x', 'y') to column indices, rejecting unknown names."""
+    unknown = [a for a in axes if a not in ('x', 'y')]
+    if not axes or unknown:
+        raise ValueError(f'`grasp_axes` must be a non-empty subset of ("x", "y"): got {axes!r}')
+    return tuple(_AXIS_INDEX[a] for a in axes)
 
 
 def finger_line(pinch_xmat: np.ndarray) -> np.ndarray:
-  """Unit vector of the line through the opposed fingers: the pinch frame's x axis.
+    """Unit vector of the line through the opposed fingers: the pinch frame's x axis.
 
-  The thumb closes towards finger 3 along this axis whatever the fingers' angles; the line between the
-  two fingertips themselves turns about 11 degrees away from it as the fingers open, which would make
-  an aligned open hand look misaligned.
-  """
-  return pinch_xmat[0::3]
+    The thumb closes towards finger 3 along this axis whatever the fingers' angles; the line between the
+    two fingertips themselves turns about 11 degrees away from it as the fingers open, which would make
+    an aligned open hand look misaligned.
+    """
+    return pinch_xmat[0::3]
 
 
 def line_axis_angles(line: np.ndarray, xmat: np.ndarray) -> np.ndarray:
-  """Angles in degrees, each in [0, 90], between an undirected line and a frame's x, y and z axes.
+    """Angles in degrees, each in [0, 90], between an undirected line and a frame's x, y and z axes.
 
-  Args:
-    line: (3,) unit vector in the world frame.
-    xmat: (9,) the frame's rotation matrix, row-major, whose columns are its axes.
-  """
-  cosines = np.abs(line @ xmat.reshape(3, 3))
-  return np.degrees(np.arccos(np.minimum(cosines, 1.0)))
+    Args:
+      line: (3,) unit vector in the world frame.
+      xmat: (9,) the frame's rotation matrix, row-major, whose columns are its axes.
+    """
+    cosines = np.abs(line @ xmat.reshape(3, 3))
+    return np.degrees(np.arccos(np.minimum(cosines, 1.0)))
 
 
 def alignment_error(angles: np.ndarray, axes: tuple) -> tuple:
-  """The paper's angular errors of the finger line, (theta_xy, theta_z), in degrees.
+    """The paper's angular errors of the finger line, (theta_xy, theta_z), in degrees.
 
-  theta_xy is the angle to the nearest allowed axis of the frame (what a success tolerance compares);
-  theta_z is the line's elevation out of the frame's xy plane, 0 when the line lies flat in it. The
-  appendix's theta_z, "the angle to the z axis ranging from 0 to 90", would be 90 at a perfect grasp;
-  its elevation complement is what makes r_theta peak there, so that is what we use.
-  """
-  theta_xy = min(angles[i] for i in axes)
-  theta_z = 90.0 - angles[2]
-  return theta_xy, theta_z
+    theta_xy is the angle to the nearest allowed axis of the frame (what a success tolerance compares);
+    theta_z is the line's elevation out of the frame's xy plane, 0 when the line lies flat in it. The
+    appendix's theta_z, "the angle to the z axis ranging from 0 to 90", would be 90 at a perfect grasp;
+    its elevation complement is what makes r_theta peak there, so that is what we use.
+    """
+    theta_xy = min(angles[i] for i in axes)
+    theta_z = 90.0 - angles[2]
+    return theta_xy, theta_z
 
 
 def tilt_degrees(xmat: np.ndarray) -> float:
-  """Angle in degrees between a body's z axis and the world's z axis."""
-  return math.degrees(math.acos(min(1.0, abs(xmat[8]))))
+    """Angle in degrees between a body's z axis and the world's z axis."""
+    return math.degrees(math.acos(min(1.0, abs(xmat[8]))))
 
 
 def distance(a: np.ndarray, b: np.ndarray) -> float:
-  d = a - b
-  return math.sqrt(d @ d)
+    d = a - b
+    return math.sqrt(d @ d)

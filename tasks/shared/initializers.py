@@ -16,131 +16,131 @@ SETTLE_STEPS = 10  # Physics steps that let contacts and the commanded fingers s
 
 
 def yaw_quat(yaw: float) -> np.ndarray:
-  """Quaternion (w, x, y, z) of a rotation by `yaw` about the world z axis."""
-  return np.array([math.cos(yaw / 2), 0., 0., math.sin(yaw / 2)])
+    """Quaternion (w, x, y, z) of a rotation by `yaw` about the world z axis."""
+    return np.array([math.cos(yaw / 2), 0., 0., math.sin(yaw / 2)])
 
 
 def pinch_down_quat(yaw: float) -> np.ndarray:
-  """Orientation of the pinch frame pointing down, its finger line along the world axis at `yaw` + 90 deg.
+    """Orientation of the pinch frame pointing down, its finger line along the world axis at `yaw` + 90 deg.
 
-  With yaw 0 the pinch frame's x (the thumb's closing direction) is world +y, which is the axis the
-  fingers close along on a prism of yaw 0; so a grasp of a prism of yaw psi uses `pinch_down_quat(psi)`.
-  """
-  quat = np.empty(4)
-  mujoco.mju_mulQuat(quat, yaw_quat(yaw), np.asarray(manipulator_base.DOWN_QUATERNION))
-  return quat
+    With yaw 0 the pinch frame's x (the thumb's closing direction) is world +y, which is the axis the
+    fingers close along on a prism of yaw 0; so a grasp of a prism of yaw psi uses `pinch_down_quat(psi)`.
+    """
+    quat = np.empty(4)
+    mujoco.mju_mulQuat(quat, yaw_quat(yaw), np.asarray(manipulator_base.DOWN_QUATERNION))
+    return quat
 
 
 class ArmPoser:
-  """Solves arm poses with dm_control's IK on a scratch copy of the physics.
+    """Solves arm poses with dm_control's IK on a scratch copy of the physics.
 
-  `qpos_from_site_pose` copies the physics on every call unless asked to work in place; keeping one
-  scratch copy that shares the model makes a solve cost only its iterations.
-  """
-
-  def __init__(self, world):
-    self._world = world
-    self._scratch = None
-
-  def solve(self, physics, pinch_pos, pinch_quat, start_qpos=None, num_joints=None,
-            require_success=True) -> np.ndarray:
-    """Six arm joint angles that put the pinch site at `pinch_pos` with orientation `pinch_quat`.
-
-    Args:
-      physics: the physics whose state (props, fingers) the solve starts from.
-      pinch_pos, pinch_quat: the target; `pinch_quat` None leaves the orientation free.
-      start_qpos: six arm joint angles to start from; the home pose by default.
-      num_joints: solve with only the first `num_joints` arm joints (Lift moves joints 1-3); the
-        others keep their `start_qpos` angles.
-      require_success: raise `EpisodeInitializationError` (so composer redraws the start) if the
-        solve does not converge; controllers pass False and servo towards the best pose found.
+    `qpos_from_site_pose` copies the physics on every call unless asked to work in place; keeping one
+    scratch copy that shares the model makes a solve cost only its iterations.
     """
-    if self._scratch is None:
-      self._scratch = physics.copy(share_model=True)
-    scratch = self._scratch
-    indices = self._world.indices
-    scratch.data.qpos[:] = physics.data.qpos
-    scratch.data.qpos[indices['qpos'][:constants.NUM_ARM_JOINTS]] = (
-        constants.HOME_ARM_QPOS if start_qpos is None else start_qpos)
-    joint_names = self._world.joint_names[:num_joints]
-    result = inverse_kinematics.qpos_from_site_pose(
-        scratch, self._world.hand.pinch_site.full_identifier, target_pos=pinch_pos,
-        target_quat=pinch_quat, joint_names=joint_names, tol=_IK_TOLERANCE,
-        max_steps=_IK_MAX_STEPS, inplace=True)
-    if require_success and not result.success:
-      raise composer.EpisodeInitializationError(
-          f'IK did not reach pinch position {np.round(pinch_pos, 3)} (error {result.err_norm:.2g})')
-    return result.qpos[indices['qpos'][:constants.NUM_ARM_JOINTS]].copy()
+
+    def __init__(self, world):
+        self._world = world
+        self._scratch = None
+
+    def solve(self, physics, pinch_pos, pinch_quat, start_qpos=None, num_joints=None,
+              require_success=True) -> np.ndarray:
+        """Six arm joint angles that put the pinch site at `pinch_pos` with orientation `pinch_quat`.
+
+        Args:
+          physics: the physics whose state (props, fingers) the solve starts from.
+          pinch_pos, pinch_quat: the target; `pinch_quat` None leaves the orientation free.
+          start_qpos: six arm joint angles to start from; the home pose by default.
+          num_joints: solve with only the first `num_joints` arm joints (Lift moves joints 1-3); the
+            others keep their `start_qpos` angles.
+          require_success: raise `EpisodeInitializationError` (so composer redraws the start) if the
+            solve does not converge; controllers pass False and servo towards the best pose found.
+        """
+        if self._scratch is None:
+            self._scratch = physics.copy(share_model=True)
+        scratch = self._scratch
+        indices = self._world.indices
+        scratch.data.qpos[:] = physics.data.qpos
+        scratch.data.qpos[indices['qpos'][:constants.NUM_ARM_JOINTS]] = (
+            constants.HOME_ARM_QPOS if start_qpos is None else start_qpos)
+        joint_names = self._world.joint_names[:num_joints]
+        result = inverse_kinematics.qpos_from_site_pose(
+            scratch, self._world.hand.pinch_site.full_identifier, target_pos=pinch_pos,
+            target_quat=pinch_quat, joint_names=joint_names, tol=_IK_TOLERANCE,
+            max_steps=_IK_MAX_STEPS, inplace=True)
+        if require_success and not result.success:
+            raise composer.EpisodeInitializationError(
+                f'IK did not reach pinch position {np.round(pinch_pos, 3)} (error {result.err_norm:.2g})')
+        return result.qpos[indices['qpos'][:constants.NUM_ARM_JOINTS]].copy()
 
 
 def uniform_in_ball(random_state, radius: float) -> np.ndarray:
-  """A point drawn uniformly from the ball of `radius` about the origin: a working area."""
-  direction = random_state.normal(size=3)
-  direction /= np.linalg.norm(direction)
-  return direction * radius * random_state.uniform() ** (1. / 3.)
+    """A point drawn uniformly from the ball of `radius` about the origin: a working area."""
+    direction = random_state.normal(size=3)
+    direction /= np.linalg.norm(direction)
+    return direction * radius * random_state.uniform() ** (1. / 3.)
 
 
 def sample_prop_poses(random_state, prism_xy=constants.PRISM_NOMINAL_XY, cube_xy=constants.CUBE_NOMINAL_XY):
-  """Prism and cube (x, y, yaw), each within +-10 cm and +-1 rad of nominal, redrawn if too close."""
-  while True:
-    prism = np.append(prism_xy + random_state.uniform(-1, 1, 2) * constants.PLACEMENT_RANGE,
-                      random_state.uniform(-1, 1) * constants.YAW_RANGE)
-    cube = np.append(cube_xy + random_state.uniform(-1, 1, 2) * constants.PLACEMENT_RANGE,
-                     random_state.uniform(-1, 1) * constants.YAW_RANGE)
-    if np.linalg.norm(prism[:2] - cube[:2]) >= constants.MIN_PROP_SEPARATION:
-      return prism, cube
+    """Prism and cube (x, y, yaw), each within +-10 cm and +-1 rad of nominal, redrawn if too close."""
+    while True:
+        prism = np.append(prism_xy + random_state.uniform(-1, 1, 2) * constants.PLACEMENT_RANGE,
+                          random_state.uniform(-1, 1) * constants.YAW_RANGE)
+        cube = np.append(cube_xy + random_state.uniform(-1, 1, 2) * constants.PLACEMENT_RANGE,
+                         random_state.uniform(-1, 1) * constants.YAW_RANGE)
+        if np.linalg.norm(prism[:2] - cube[:2]) >= constants.MIN_PROP_SEPARATION:
+            return prism, cube
 
 
 def set_free_body(physics, qpos_address: int, qvel_address: int, pos, quat):
-  """Puts a free body at rest at `pos` with orientation `quat`."""
-  physics.data.qpos[qpos_address:qpos_address + 3] = pos
-  physics.data.qpos[qpos_address + 3:qpos_address + 7] = quat
-  physics.data.qvel[qvel_address:qvel_address + 6] = 0.
+    """Puts a free body at rest at `pos` with orientation `quat`."""
+    physics.data.qpos[qpos_address:qpos_address + 3] = pos
+    physics.data.qpos[qpos_address + 3:qpos_address + 7] = quat
+    physics.data.qvel[qvel_address:qvel_address + 6] = 0.
 
 
 def place_props_on_table(physics, world, prism_pose, cube_pose):
-  """Rests the prism and the cube on the table at their (x, y, yaw) poses."""
-  indices = world.indices
-  set_free_body(physics, indices['prism_qpos'], indices['prism_qvel'],
-                [prism_pose[0], prism_pose[1], constants.PRISM_HALF_SIZE[2]], yaw_quat(prism_pose[2]))
-  set_free_body(physics, indices['cube_qpos'], indices['cube_qvel'],
-                [cube_pose[0], cube_pose[1], constants.CUBE_HALF_SIZE], yaw_quat(cube_pose[2]))
+    """Rests the prism and the cube on the table at their (x, y, yaw) poses."""
+    indices = world.indices
+    set_free_body(physics, indices['prism_qpos'], indices['prism_qvel'],
+                  [prism_pose[0], prism_pose[1], constants.PRISM_HALF_SIZE[2]], yaw_quat(prism_pose[2]))
+    set_free_body(physics, indices['cube_qpos'], indices['cube_qvel'],
+                  [cube_pose[0], cube_pose[1], constants.CUBE_HALF_SIZE], yaw_quat(cube_pose[2]))
 
 
 def set_arm(physics, world, arm_qpos, finger_qpos, random_state, noise=True):
-  """Sets the arm's joints, with the paper's small random variation if `noise`, and the fingers.
+    """Sets the arm's joints, with the paper's small random variation if `noise`, and the fingers.
 
-  Starts that must land in a tolerance (Lift's in Orient's success set, Stack's held prism) draw their
-  variation in the IK target instead: 0.02 rad at the shoulder moves the pinch point about 1.5 cm.
-  """
-  indices = world.indices
-  arm = indices['qpos'][:constants.NUM_ARM_JOINTS]
-  physics.data.qpos[arm] = arm_qpos
-  if noise:
-    physics.data.qpos[arm] += random_state.normal(0, constants.JOINT_POSITION_NOISE, len(arm))
-  physics.data.qpos[indices['qpos'][constants.NUM_ARM_JOINTS:]] = finger_qpos
-  physics.data.qvel[indices['qvel']] = 0.
+    Starts that must land in a tolerance (Lift's in Orient's success set, Stack's held prism) draw their
+    variation in the IK target instead: 0.02 rad at the shoulder moves the pinch point about 1.5 cm.
+    """
+    indices = world.indices
+    arm = indices['qpos'][:constants.NUM_ARM_JOINTS]
+    physics.data.qpos[arm] = arm_qpos
+    if noise:
+        physics.data.qpos[arm] += random_state.normal(0, constants.JOINT_POSITION_NOISE, len(arm))
+    physics.data.qpos[indices['qpos'][constants.NUM_ARM_JOINTS:]] = finger_qpos
+    physics.data.qvel[indices['qvel']] = 0.
 
 
 def add_joint_velocity_noise(physics, world, random_state):
-  """The paper's small random initial angular velocities of the arm joints."""
-  arm = world.indices['qvel'][:constants.NUM_ARM_JOINTS]
-  physics.data.qvel[arm] = random_state.normal(0, constants.JOINT_VELOCITY_NOISE, len(arm))
+    """The paper's small random initial angular velocities of the arm joints."""
+    arm = world.indices['qvel'][:constants.NUM_ARM_JOINTS]
+    physics.data.qvel[arm] = random_state.normal(0, constants.JOINT_VELOCITY_NOISE, len(arm))
 
 
 def settle(physics, world, joint_velocities, num_steps: int, pinned=None):
-  """Steps the physics with `joint_velocities` commanded, optionally holding a free body in place.
+    """Steps the physics with `joint_velocities` commanded, optionally holding a free body in place.
 
-  Args:
-    pinned: optional (qpos_address, qvel_address, pos, quat) of a free body kept still while the
-      fingers close on it, so that a grasp forms without the body falling first.
-  """
-  physics.data.ctrl[world.indices['ctrl']] = joint_velocities
-  # Legacy stepping finishes the step that mj_step1 began, so positions set by hand need a forward.
-  mujoco.mj_forward(physics.model.ptr, physics.data.ptr)
-  for _ in range(num_steps):
-    physics.step()
-    if pinned is not None:
-      set_free_body(physics, *pinned)
-  if pinned is not None:
+    Args:
+      pinned: optional (qpos_address, qvel_address, pos, quat) of a free body kept still while the
+        fingers close on it, so that a grasp forms without the body falling first.
+    """
+    physics.data.ctrl[world.indices['ctrl']] = joint_velocities
+    # Legacy stepping finishes the step that mj_step1 began, so positions set by hand need a forward.
     mujoco.mj_forward(physics.model.ptr, physics.data.ptr)
+    for _ in range(num_steps):
+        physics.step()
+        if pinned is not None:
+            set_free_body(physics, *pinned)
+    if pinned is not None:
+        mujoco.mj_forward(physics.model.ptr, physics.data.ptr)

@@ -15,148 +15,148 @@ GAMMA = hierarchy.DEFAULT_SELECTOR_GAMMA
 
 
 def _loop(network_name='multilevel', seed=0, **kwargs):
-  return hierarchy.HierarchicalLoop(library.build(network_name, 'scripted', **kwargs), seed=seed)
+    return hierarchy.HierarchicalLoop(library.build(network_name, 'scripted', **kwargs), seed=seed)
 
 
 def test_nested_selectors_hand_control_down_and_back():
-  loop = _loop()
-  summary = loop.run_episode()
-  assert summary.success
-  paths = {record.path for record in loop.trace}
-  assert ('grasp_and_stack', 'grasp', 'orient') in paths
-  assert ('grasp_and_stack', 'grasp', 'lift') in paths
-  assert ('grasp_and_stack', 'staging_2') in paths
-  # Lift's success is Grasp's success: both end on the same step and the root picks next.
-  ends = {(t.concept, t.reason) for r in loop.trace for t in r.terminations}
-  assert ('lift', Outcome.SUCCESS) in ends and ('grasp', Outcome.SUCCESS) in ends
-  lift_end = next(r.step for r in loop.trace for t in r.terminations if t.concept == 'lift')
-  grasp_end = next(r.step for r in loop.trace for t in r.terminations if t.concept == 'grasp')
-  assert lift_end == grasp_end
-  assert [d.selector for d in loop.decision_log] == [
-      'grasp_and_stack', 'grasp_and_stack', 'grasp', 'grasp', 'grasp_and_stack', 'grasp_and_stack']
+    loop = _loop()
+    summary = loop.run_episode()
+    assert summary.success
+    paths = {record.path for record in loop.trace}
+    assert ('grasp_and_stack', 'grasp', 'orient') in paths
+    assert ('grasp_and_stack', 'grasp', 'lift') in paths
+    assert ('grasp_and_stack', 'staging_2') in paths
+    # Lift's success is Grasp's success: both end on the same step and the root picks next.
+    ends = {(t.concept, t.reason) for r in loop.trace for t in r.terminations}
+    assert ('lift', Outcome.SUCCESS) in ends and ('grasp', Outcome.SUCCESS) in ends
+    lift_end = next(r.step for r in loop.trace for t in r.terminations if t.concept == 'lift')
+    grasp_end = next(r.step for r in loop.trace for t in r.terminations if t.concept == 'grasp')
+    assert lift_end == grasp_end
+    assert [d.selector for d in loop.decision_log] == [
+        'grasp_and_stack', 'grasp_and_stack', 'grasp', 'grasp', 'grasp_and_stack', 'grasp_and_stack']
 
 
 def test_counts_transitions_and_decisions_separately():
-  loop = _loop()
-  first = loop.run_episode()
-  assert first.env_steps == len(loop.trace) == loop.env_steps
-  assert first.decisions == {'grasp_and_stack': 4, 'grasp': 2}
-  second = loop.run_episode()
-  assert loop.env_steps == first.env_steps + second.env_steps
-  assert loop.decisions['grasp_and_stack'] == first.decisions['grasp_and_stack'] + second.decisions['grasp_and_stack']
-  assert loop.episodes == 2
+    loop = _loop()
+    first = loop.run_episode()
+    assert first.env_steps == len(loop.trace) == loop.env_steps
+    assert first.decisions == {'grasp_and_stack': 4, 'grasp': 2}
+    second = loop.run_episode()
+    assert loop.env_steps == first.env_steps + second.env_steps
+    assert loop.decisions['grasp_and_stack'] == first.decisions['grasp_and_stack'] + second.decisions['grasp_and_stack']
+    assert loop.episodes == 2
 
 
 def test_masking_excludes_children_outside_their_region():
-  loop = _loop()
-  loop.reset()
-  root = loop.pending_selector()
-  legal = loop.legal_actions(root)
-  # At the start the hand is far from the prism, out of Orient's and Lift's regions, so Grasp has no
-  # child to run; the prism rests on the table, so Staging-2 (needs it lifted) and Stack (it touches
-  # the table, a Stack failure) may not start either.
-  assert legal.tolist() == [1., 0., 0., 0.]
-  with pytest.raises(ValueError, match="chose 'grasp', which is masked out"):
-    loop.decide(1)
+    loop = _loop()
+    loop.reset()
+    root = loop.pending_selector()
+    legal = loop.legal_actions(root)
+    # At the start the hand is far from the prism, out of Orient's and Lift's regions, so Grasp has no
+    # child to run; the prism rests on the table, so Staging-2 (needs it lifted) and Stack (it touches
+    # the table, a Stack failure) may not start either.
+    assert legal.tolist() == [1., 0., 0., 0.]
+    with pytest.raises(ValueError, match="chose 'grasp', which is masked out"):
+        loop.decide(1)
 
 
 def test_a_rule_choosing_a_masked_child_is_refused():
-  always_stack = concepts.RuleSelector(lambda world, legal: 3, 4)
-  loop = hierarchy.HierarchicalLoop(library.multilevel('scripted', root_policy=always_stack), seed=0)
-  with pytest.raises(ValueError, match='masked out'):
-    loop.run_episode()
+    always_stack = concepts.RuleSelector(lambda world, legal: 3, 4)
+    loop = hierarchy.HierarchicalLoop(library.multilevel('scripted', root_policy=always_stack), seed=0)
+    with pytest.raises(ValueError, match='masked out'):
+        loop.run_episode()
 
 
 def test_validity_exit_mid_run_returns_control_to_the_parent():
-  loop = _loop()
-  loop.reset()
-  while loop.active_path[-1:] != ('lift',):
-    assert loop.advance(max_steps=1) == 'paused'
-  loop.advance(max_steps=3)
-  prism = loop.world.prism_pos.copy()
-  prism[0] += 0.03  # Out of Lift's 2 cm cylinder; Grasp's own region still holds.
-  helpers.move_prism(loop.environment, prism)
-  loop.advance(max_steps=1)
-  ends = [(t.concept, t.reason) for t in loop.trace[-1].terminations]
-  assert ends == [('lift', Outcome.PRISM_LEFT_CYLINDER)]
-  assert loop.active_path == ('grasp_and_stack', 'grasp')
-  assert loop.pending_selector().node.name == 'grasp'
+    loop = _loop()
+    loop.reset()
+    while loop.active_path[-1:] != ('lift',):
+        assert loop.advance(max_steps=1) == 'paused'
+    loop.advance(max_steps=3)
+    prism = loop.world.prism_pos.copy()
+    prism[0] += 0.03  # Out of Lift's 2 cm cylinder; Grasp's own region still holds.
+    helpers.move_prism(loop.environment, prism)
+    loop.advance(max_steps=1)
+    ends = [(t.concept, t.reason) for t in loop.trace[-1].terminations]
+    assert ends == [('lift', Outcome.PRISM_LEFT_CYLINDER)]
+    assert loop.active_path == ('grasp_and_stack', 'grasp')
+    assert loop.pending_selector().node.name == 'grasp'
 
 
 def test_selector_environment_accumulates_discounted_reward_and_discounts_by_duration():
-  loop = _loop(seed=2)
-  environment = hierarchy.SelectorEnvironment(loop)
-  timestep = environment.reset()
-  assert timestep.first()
-  assert timestep.observation['legal_actions'].tolist() == [1., 0., 0., 0.]
-  assert timestep.observation['state'].shape == (11,)
-  steps_before = len(loop.trace)
-  timestep = environment.step(0)  # Staging-1 runs until it reaches the working area.
-  rewards = [record.rewards['grasp_and_stack'] for record in loop.trace[steps_before:]]
-  k = len(rewards)
-  assert k > 1
-  assert timestep.discount == pytest.approx(GAMMA ** k)
-  assert timestep.reward == pytest.approx(sum(GAMMA ** i * r for i, r in enumerate(rewards)))
-  assert rewards[-1] == library._FULL.config.w_stage1  # It ended in the working area.
+    loop = _loop(seed=2)
+    environment = hierarchy.SelectorEnvironment(loop)
+    timestep = environment.reset()
+    assert timestep.first()
+    assert timestep.observation['legal_actions'].tolist() == [1., 0., 0., 0.]
+    assert timestep.observation['state'].shape == (11,)
+    steps_before = len(loop.trace)
+    timestep = environment.step(0)  # Staging-1 runs until it reaches the working area.
+    rewards = [record.rewards['grasp_and_stack'] for record in loop.trace[steps_before:]]
+    k = len(rewards)
+    assert k > 1
+    assert timestep.discount == pytest.approx(GAMMA ** k)
+    assert timestep.reward == pytest.approx(sum(GAMMA ** i * r for i, r in enumerate(rewards)))
+    assert rewards[-1] == library._FULL.config.w_stage1  # It ended in the working area.
 
 
 def test_selector_environment_ends_on_success_with_zero_discount():
-  loop = _loop(seed=2)
-  environment = hierarchy.SelectorEnvironment(loop)
-  timestep = environment.reset()
-  rule = loop.network['grasp_and_stack'].policy
-  while not timestep.last():
-    choice, _ = rule.select(timestep.observation['state'], timestep.observation['legal_actions'],
-                            world=loop.world)
-    timestep = environment.step(choice)
-  assert loop.outcome is Outcome.SUCCESS
-  assert timestep.discount == 0.0
-  assert environment.step(0).first()  # The next step starts a new episode.
+    loop = _loop(seed=2)
+    environment = hierarchy.SelectorEnvironment(loop)
+    timestep = environment.reset()
+    rule = loop.network['grasp_and_stack'].policy
+    while not timestep.last():
+        choice, _ = rule.select(timestep.observation['state'], timestep.observation['legal_actions'],
+                                world=loop.world)
+        timestep = environment.step(choice)
+    assert loop.outcome is Outcome.SUCCESS
+    assert timestep.discount == 0.0
+    assert environment.step(0).first()  # The next step starts a new episode.
 
 
 def test_nested_selector_environment_episodes_are_activations():
-  loop = _loop(seed=1)
-  environment = hierarchy.SelectorEnvironment(loop, selector='grasp')
-  timestep = environment.reset()
-  assert loop.active_path == ('grasp_and_stack', 'grasp')
-  # After Staging-1 the pinch point is 10 cm above the prism: in Orient's region, not yet Lift's.
-  assert timestep.observation['legal_actions'].tolist() == [1., 0.]
-  timestep = environment.step(0)  # Orient.
-  assert timestep.mid()
-  timestep = environment.step(1)  # Lift: its success ends Grasp's episode.
-  assert timestep.last() and timestep.discount == 0.0
-  assert timestep.reward > 0
+    loop = _loop(seed=1)
+    environment = hierarchy.SelectorEnvironment(loop, selector='grasp')
+    timestep = environment.reset()
+    assert loop.active_path == ('grasp_and_stack', 'grasp')
+    # After Staging-1 the pinch point is 10 cm above the prism: in Orient's region, not yet Lift's.
+    assert timestep.observation['legal_actions'].tolist() == [1., 0.]
+    timestep = environment.step(0)  # Orient.
+    assert timestep.mid()
+    timestep = environment.step(1)  # Lift: its success ends Grasp's episode.
+    assert timestep.last() and timestep.discount == 0.0
+    assert timestep.reward > 0
 
 
 def test_noop_variant_lets_invalid_children_be_chosen_for_one_step():
-  loop = _loop(invalid_child='noop')
-  loop.reset()
-  root = loop.pending_selector()
-  assert loop.legal_actions(root).tolist() == [1., 1., 1., 1.]
-  loop.decide(3)  # Stack, outside its region at the start.
-  loop.advance(max_steps=1)
-  record = loop.trace[-1]
-  np.testing.assert_array_equal(record.action, np.zeros(9))
-  assert [(t.concept, t.reason) for t in record.terminations] == [
-      ('stack', Outcome.CHOSEN_OUTSIDE_REGION)]
-  assert loop.pending_selector() is root
+    loop = _loop(invalid_child='noop')
+    loop.reset()
+    root = loop.pending_selector()
+    assert loop.legal_actions(root).tolist() == [1., 1., 1., 1.]
+    loop.decide(3)  # Stack, outside its region at the start.
+    loop.advance(max_steps=1)
+    record = loop.trace[-1]
+    np.testing.assert_array_equal(record.action, np.zeros(9))
+    assert [(t.concept, t.reason) for t in record.terminations] == [
+        ('stack', Outcome.CHOSEN_OUTSIDE_REGION)]
+    assert loop.pending_selector() is root
 
 
 def test_scripted_two_level_network_solves_the_task():
-  """Issue: the two-level network with a fixed rule must solve at least 90% of randomized episodes."""
-  loop = _loop(seed=0)
-  successes = sum(loop.run_episode().success for _ in range(30))
-  assert successes >= 27
+    """Issue: the two-level network with a fixed rule must solve at least 90% of randomized episodes."""
+    loop = _loop(seed=0)
+    successes = sum(loop.run_episode().success for _ in range(30))
+    assert successes >= 27
 
 
 def test_deployment_validity_region_can_be_tighter_than_training():
-  from cnrl_suite import validity  # pylint: disable=g-import-not-at-top
-  from tasks import lift  # pylint: disable=g-import-not-at-top
-  training = validity.ValidityRegion(lift.LiftConcept())
-  deployment = validity.ValidityRegion(lift.LiftConcept(), cylinder_radius=0.005)
-  world = helpers.synthetic_world(prism_pos=[0.11, 0., 0.015], pinch_pos=[0.1, 0., 0.03])
-  context = {'prism_start_xy': np.array([0.1, 0.])}
-  assert training.contains(world, context)
-  assert deployment.exit_reason(world, context) is Outcome.PRISM_LEFT_CYLINDER
-  with pytest.raises(ValueError, match=r"unknown config fields \['radius'\]"):
-    validity.ValidityRegion(lift.LiftConcept(), radius=0.1)
+    from cnrl_suite import validity  # pylint: disable=g-import-not-at-top
+    from tasks import lift  # pylint: disable=g-import-not-at-top
+    training = validity.ValidityRegion(lift.LiftConcept())
+    deployment = validity.ValidityRegion(lift.LiftConcept(), cylinder_radius=0.005)
+    world = helpers.synthetic_world(prism_pos=[0.11, 0., 0.015], pinch_pos=[0.1, 0., 0.03])
+    context = {'prism_start_xy': np.array([0.1, 0.])}
+    assert training.contains(world, context)
+    assert deployment.exit_reason(world, context) is Outcome.PRISM_LEFT_CYLINDER
+    with pytest.raises(ValueError, match=r"unknown config fields \['radius'\]"):
+        validity.ValidityRegion(lift.LiftConcept(), radius=0.1)

@@ -9,37 +9,37 @@ _REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__
 
 
 def _run(*args, check=True):
-  return subprocess.run([sys.executable, '-m', 'launch.train_concept', *args], cwd=_REPO, check=check,
-                        capture_output=True, text=True, timeout=600)
+    return subprocess.run([sys.executable, '-m', 'launch.train_concept', *args], cwd=_REPO, check=check,
+                          capture_output=True, text=True, timeout=600)
 
 
 def test_train_concept_runs_checkpoints_and_resumes(tmp_path):
-  out = tmp_path / 'lift'
-  args = ('--concept', 'lift', '--seed', '0', '--out', str(out), '--eval-every', '1',
-          '--eval-episodes', '1', '--workers', '2', '--no-progress')
-  first = _run(*args, '--steps', '2048')
-  assert 'agent share of wall time' in first.stdout
-  for name in ('trpo.npz', 'best.npz', 'metrics.csv', 'evaluations.csv', 'learning_curve.png',
-               'result.json'):
-    assert (out / name).exists(), name
-  assert json.loads((out / 'result.json').read_text())['env_steps'] == 2048
-  resumed = _run(*args, '--steps', '3072')
-  assert 'resuming from' in resumed.stdout and '2048 steps, 2 updates' in resumed.stdout
-  assert json.loads((out / 'result.json').read_text())['env_steps'] == 3072
+    out = tmp_path / 'lift'
+    args = ('--concept', 'lift', '--seed', '0', '--out', str(out), '--eval-every', '1',
+            '--eval-episodes', '1', '--workers', '2', '--no-progress')
+    first = _run(*args, '--steps', '2048')
+    assert 'agent share of wall time' in first.stdout
+    for name in ('trpo.npz', 'best.npz', 'metrics.csv', 'evaluations.csv', 'learning_curve.png',
+                 'result.json'):
+        assert (out / name).exists(), name
+    assert json.loads((out / 'result.json').read_text())['env_steps'] == 2048
+    resumed = _run(*args, '--steps', '3072')
+    assert 'resuming from' in resumed.stdout and '2048 steps, 2 updates' in resumed.stdout
+    assert json.loads((out / 'result.json').read_text())['env_steps'] == 3072
 
 
 def test_train_concept_rejects_unknown_concepts(tmp_path):
-  result = _run('--concept', 'pour', '--steps', '10', '--out', str(tmp_path), check=False)
-  assert result.returncode != 0
-  assert "invalid choice: 'pour'" in result.stderr
+    result = _run('--concept', 'pour', '--steps', '10', '--out', str(tmp_path), check=False)
+    assert result.returncode != 0
+    assert "invalid choice: 'pour'" in result.stderr
 
 
 def test_corrupt_checkpoint_is_a_clear_error(tmp_path):
-  out = tmp_path / 'stack'
-  _run('--concept', 'stack', '--steps', '1024', '--out', str(out), '--eval-every', '1',
-       '--eval-episodes', '1', '--workers', '0', '--no-progress')
-  (out / 'trpo.npz').write_bytes(b'not a checkpoint')
-  result = _run('--concept', 'stack', '--steps', '2048', '--out', str(out), '--workers', '0',
-                '--no-progress', check=False)
-  assert result.returncode != 0
-  assert 'trpo.npz' in result.stderr and 'CheckpointError' in result.stderr
+    out = tmp_path / 'stack'
+    _run('--concept', 'stack', '--steps', '1024', '--out', str(out), '--eval-every', '1',
+         '--eval-episodes', '1', '--workers', '0', '--no-progress')
+    (out / 'trpo.npz').write_bytes(b'not a checkpoint')
+    result = _run('--concept', 'stack', '--steps', '2048', '--out', str(out), '--workers', '0',
+                  '--no-progress', check=False)
+    assert result.returncode != 0
+    assert 'trpo.npz' in result.stderr and 'CheckpointError' in result.stderr

@@ -14,88 +14,88 @@ _DOWN_ALONG_X = np.array([[1., 0., 0.], [0., -1., 0.], [0., 0., -1.]]).reshape(-
 
 
 def test_orient_shaped_reward_by_hand():
-  concept = orient.OrientConcept()
-  prism = np.array([0.1, 0., 0.015])
-  # Finger line along the prism's y (theta = 0), pinch 10 cm above the goal: d = d_max / 2.
-  world = helpers.synthetic_world(prism_pos=prism, pinch_pos=prism + [0., 0., 0.115],
-                                  pinch_xmat=_DOWN_ALONG_Y)
-  expected = 0.5 * 1.0 + 0.5 * (1.0 - 0.5 ** 0.4)  # w_theta r_theta + w_d r_d.
-  assert concept.reward(world, {}, t=0) == pytest.approx(expected)
-  assert concept.reward(world, {}, t=25) == pytest.approx(expected / 2)  # gamma_t = 1 - 25/50.
+    concept = orient.OrientConcept()
+    prism = np.array([0.1, 0., 0.015])
+    # Finger line along the prism's y (theta = 0), pinch 10 cm above the goal: d = d_max / 2.
+    world = helpers.synthetic_world(prism_pos=prism, pinch_pos=prism + [0., 0., 0.115],
+                                    pinch_xmat=_DOWN_ALONG_Y)
+    expected = 0.5 * 1.0 + 0.5 * (1.0 - 0.5 ** 0.4)  # w_theta r_theta + w_d r_d.
+    assert concept.reward(world, {}, t=0) == pytest.approx(expected)
+    assert concept.reward(world, {}, t=25) == pytest.approx(expected / 2)  # gamma_t = 1 - 25/50.
 
 
 def test_orient_misaligned_line_lowers_only_the_angular_term():
-  concept = orient.OrientConcept()
-  prism = np.array([0.1, 0., 0.015])
-  goal = prism + [0., 0., 0.015]
-  # Line along the prism's x: 90 degrees from y, the only grasp axis: r_theta = 1 - 0.5 ** 0.4.
-  world = helpers.synthetic_world(prism_pos=prism, pinch_pos=goal, pinch_xmat=_DOWN_ALONG_X)
-  expected = 0.5 * (1.0 - 0.5 ** 0.4) + 0.5 * 1.0
-  assert concept.reward(world, {}, t=0) == pytest.approx(expected)
-  assert not concept.succeeded(world, {})
+    concept = orient.OrientConcept()
+    prism = np.array([0.1, 0., 0.015])
+    goal = prism + [0., 0., 0.015]
+    # Line along the prism's x: 90 degrees from y, the only grasp axis: r_theta = 1 - 0.5 ** 0.4.
+    world = helpers.synthetic_world(prism_pos=prism, pinch_pos=goal, pinch_xmat=_DOWN_ALONG_X)
+    expected = 0.5 * (1.0 - 0.5 ** 0.4) + 0.5 * 1.0
+    assert concept.reward(world, {}, t=0) == pytest.approx(expected)
+    assert not concept.succeeded(world, {})
 
 
 def test_orient_paper_symmetric_axes_accept_either_horizontal_axis():
-  concept = orient.OrientConcept(orient.OrientConfig(grasp_axes=('x', 'y')))
-  prism = np.array([0.1, 0., 0.015])
-  world = helpers.synthetic_world(prism_pos=prism, pinch_pos=prism + [0., 0., 0.015],
-                                  pinch_xmat=_DOWN_ALONG_X)
-  assert concept.succeeded(world, {})
-  assert concept.reward(world, {}, t=10) == pytest.approx(0.8 * 50.0)
+    concept = orient.OrientConcept(orient.OrientConfig(grasp_axes=('x', 'y')))
+    prism = np.array([0.1, 0., 0.015])
+    world = helpers.synthetic_world(prism_pos=prism, pinch_pos=prism + [0., 0., 0.015],
+                                    pinch_xmat=_DOWN_ALONG_X)
+    assert concept.succeeded(world, {})
+    assert concept.reward(world, {}, t=10) == pytest.approx(0.8 * 50.0)
 
 
 def test_lift_reward_cases():
-  concept = lift.LiftConcept()
-  prism = np.array([0.1, 0., 0.015])
-  open_hand = helpers.synthetic_world(prism_pos=prism, thumb_tip_pos=[0., 0.06, 0.],
-                                      finger_3_tip_pos=[0., -0.06, 0.])
-  assert concept.reward(open_hand, {}, t=0) == 0.0  # p >= p_max: r_p = 0.
-  half_open = helpers.synthetic_world(prism_pos=prism, thumb_tip_pos=[0., 0.0525, 0.],
-                                      finger_3_tip_pos=[0., 0., 0.])
-  assert concept.reward(half_open, {}, t=0) == pytest.approx(0.5 * (1 - 0.5 ** 0.4))
-  pinched_half_lifted = helpers.synthetic_world(
-      prism_pos=prism + [0., 0., 0.025], thumb_tip_pos=[0., 0.022, 0.], finger_3_tip_pos=[0., -0.022, 0.])
-  assert concept.reward(pinched_half_lifted, {}, t=0) == pytest.approx(0.5 + 0.5 * 0.5 ** 4)
-  lifted = helpers.synthetic_world(prism_pos=prism + [0., 0., 0.06])
-  assert concept.reward(lifted, {}, t=40) == pytest.approx(0.2 * 50.0)
+    concept = lift.LiftConcept()
+    prism = np.array([0.1, 0., 0.015])
+    open_hand = helpers.synthetic_world(prism_pos=prism, thumb_tip_pos=[0., 0.06, 0.],
+                                        finger_3_tip_pos=[0., -0.06, 0.])
+    assert concept.reward(open_hand, {}, t=0) == 0.0  # p >= p_max: r_p = 0.
+    half_open = helpers.synthetic_world(prism_pos=prism, thumb_tip_pos=[0., 0.0525, 0.],
+                                        finger_3_tip_pos=[0., 0., 0.])
+    assert concept.reward(half_open, {}, t=0) == pytest.approx(0.5 * (1 - 0.5 ** 0.4))
+    pinched_half_lifted = helpers.synthetic_world(
+        prism_pos=prism + [0., 0., 0.025], thumb_tip_pos=[0., 0.022, 0.], finger_3_tip_pos=[0., -0.022, 0.])
+    assert concept.reward(pinched_half_lifted, {}, t=0) == pytest.approx(0.5 + 0.5 * 0.5 ** 4)
+    lifted = helpers.synthetic_world(prism_pos=prism + [0., 0., 0.06])
+    assert concept.reward(lifted, {}, t=40) == pytest.approx(0.2 * 50.0)
 
 
 def test_full_task_stages():
-  concept = grasp_and_stack.GraspAndStackConcept()
-  config = concept.config
-  prism = np.array([0.1, 0., 0.015])
-  cube = np.array([-0.1, 0., 0.025])
-  on_table = dict(prism_pos=prism, prism_bottom_pos=prism - [0., 0., 0.015], cube_pos=cube,
-                  cube_top_pos=cube + [0., 0., 0.025])
-  nothing = helpers.synthetic_world(pinch_pos=[0., 0.2, 0.3], **on_table)
-  staged = helpers.synthetic_world(pinch_pos=prism + [0., 0., 0.1], **on_table)
-  lifted_prism = prism + [0., 0., 0.08]
-  grasped = helpers.synthetic_world(pinch_pos=lifted_prism, prism_pos=lifted_prism,
-                                    prism_bottom_pos=lifted_prism - [0., 0., 0.015], cube_pos=cube,
-                                    cube_top_pos=cube + [0., 0., 0.025])
-  above_cube = cube + [0., 0., 0.025 + 0.05 + 0.015]
-  staged_2 = helpers.synthetic_world(pinch_pos=above_cube, prism_pos=above_cube,
-                                     prism_bottom_pos=above_cube - [0., 0., 0.015], cube_pos=cube,
-                                     cube_top_pos=cube + [0., 0., 0.025])
-  rewards = [concept.reward(w, {}, t=0) for w in (nothing, staged, grasped, staged_2)]
-  assert rewards == [0.0, config.w_stage1, config.w_grasp, config.w_stage2]
+    concept = grasp_and_stack.GraspAndStackConcept()
+    config = concept.config
+    prism = np.array([0.1, 0., 0.015])
+    cube = np.array([-0.1, 0., 0.025])
+    on_table = dict(prism_pos=prism, prism_bottom_pos=prism - [0., 0., 0.015], cube_pos=cube,
+                    cube_top_pos=cube + [0., 0., 0.025])
+    nothing = helpers.synthetic_world(pinch_pos=[0., 0.2, 0.3], **on_table)
+    staged = helpers.synthetic_world(pinch_pos=prism + [0., 0., 0.1], **on_table)
+    lifted_prism = prism + [0., 0., 0.08]
+    grasped = helpers.synthetic_world(pinch_pos=lifted_prism, prism_pos=lifted_prism,
+                                      prism_bottom_pos=lifted_prism - [0., 0., 0.015], cube_pos=cube,
+                                      cube_top_pos=cube + [0., 0., 0.025])
+    above_cube = cube + [0., 0., 0.025 + 0.05 + 0.015]
+    staged_2 = helpers.synthetic_world(pinch_pos=above_cube, prism_pos=above_cube,
+                                       prism_bottom_pos=above_cube - [0., 0., 0.015], cube_pos=cube,
+                                       cube_top_pos=cube + [0., 0., 0.025])
+    rewards = [concept.reward(w, {}, t=0) for w in (nothing, staged, grasped, staged_2)]
+    assert rewards == [0.0, config.w_stage1, config.w_grasp, config.w_stage2]
 
 
 @pytest.mark.parametrize('config_change', [dict(bonus=25.0), dict(w_theta=1.0, bonus=38.0)])
 def test_bonus_must_beat_staying_in_the_best_shaped_state(config_change):
-  # Staying earns best * (T + 1) / 2: 25.5 with the default weights, 38.25 with w_theta = 1.
-  with pytest.raises(ValueError, match='must exceed'):
-    orient.OrientConfig(**config_change)
+    # Staying earns best * (T + 1) / 2: 25.5 with the default weights, 38.25 with w_theta = 1.
+    with pytest.raises(ValueError, match='must exceed'):
+        orient.OrientConfig(**config_change)
 
 
 @pytest.mark.parametrize('name', tasks.TASKS)
 def test_rewards_stay_within_bounds_along_random_rollouts(name):
-  env = tasks.load(name, seed=11)
-  low, high = env.task.definition.reward_bounds()
-  spec = env.action_spec()
-  random_state = np.random.RandomState(0)
-  timestep = env.reset()
-  for _ in range(300):
-    timestep = env.step(random_state.uniform(spec.minimum, spec.maximum))
-    if timestep.reward is not None:
-      assert low <= timestep.reward <= high
+    env = tasks.load(name, seed=11)
+    low, high = env.task.definition.reward_bounds()
+    spec = env.action_spec()
+    random_state = np.random.RandomState(0)
+    timestep = env.reset()
+    for _ in range(300):
+        timestep = env.step(random_state.uniform(spec.minimum, spec.maximum))
+        if timestep.reward is not None:
+            assert low <= timestep.reward <= high

@@ -14,22 +14,22 @@ from tasks.shared import world as world_module
 
 
 def test_task_names():
-  assert cnrl_suite.TASKS == ('orient', 'lift', 'stack', 'grasp_and_stack')
+    assert cnrl_suite.TASKS == ('orient', 'lift', 'stack', 'grasp_and_stack')
 
 
 def test_unknown_task_lists_the_valid_ones():
-  with pytest.raises(ValueError, match="unknown task 'grasp'.*orient, lift, stack, grasp_and_stack"):
-    cnrl_suite.load('grasp')
+    with pytest.raises(ValueError, match="unknown task 'grasp'.*orient, lift, stack, grasp_and_stack"):
+        cnrl_suite.load('grasp')
 
 
 def test_unknown_override_names_the_field():
-  with pytest.raises(ValueError, match=r"unknown LiftConfig fields \['lift_hieght'\]"):
-    cnrl_suite.load('lift', lift_hieght=0.1)
+    with pytest.raises(ValueError, match=r"unknown LiftConfig fields \['lift_hieght'\]"):
+        cnrl_suite.load('lift', lift_hieght=0.1)
 
 
 def test_overrides_reach_the_config():
-  env = cnrl_suite.load('lift', seed=0, lift_height=0.08)
-  assert env.task.definition.config.lift_height == 0.08
+    env = cnrl_suite.load('lift', seed=0, lift_height=0.08)
+    assert env.task.definition.config.lift_height == 0.08
 
 
 @pytest.mark.parametrize('action, message', [
@@ -38,77 +38,77 @@ def test_overrides_reach_the_config():
     (np.array([0., 0., 0., 0., 0., 3.]), r'entries \[5\] are outside'),
 ])
 def test_bad_actions_are_rejected_before_the_physics(action, message):
-  env = tasks.load('orient', seed=0)
-  env.reset()
-  qpos = env.physics.data.qpos.copy()
-  with pytest.raises(ValueError, match=message):
-    env.step(action)
-  np.testing.assert_array_equal(env.physics.data.qpos, qpos)
+    env = tasks.load('orient', seed=0)
+    env.reset()
+    qpos = env.physics.data.qpos.copy()
+    with pytest.raises(ValueError, match=message):
+        env.step(action)
+    np.testing.assert_array_equal(env.physics.data.qpos, qpos)
 
 
 @pytest.mark.parametrize('name', tasks.TASKS)
 def test_same_seed_same_trajectory(name):
-  def rollout():
-    env = tasks.load(name, seed=7)
-    spec = env.action_spec()
-    random_state = np.random.RandomState(3)
-    observations = [env.reset().observation]
-    for _ in range(60):
-      timestep = env.step(random_state.uniform(spec.minimum, spec.maximum))
-      observations.append(timestep.observation)
-    return observations
-  for a, b in zip(rollout(), rollout()):
-    for key in a:
-      np.testing.assert_array_equal(a[key], b[key])
+    def rollout():
+        env = tasks.load(name, seed=7)
+        spec = env.action_spec()
+        random_state = np.random.RandomState(3)
+        observations = [env.reset().observation]
+        for _ in range(60):
+            timestep = env.step(random_state.uniform(spec.minimum, spec.maximum))
+            observations.append(timestep.observation)
+        return observations
+    for a, b in zip(rollout(), rollout()):
+        for key in a:
+            np.testing.assert_array_equal(a[key], b[key])
 
 
 def test_one_call_stepping_matches_composer_stepping_exactly():
-  """FastEnvironment changes where time goes, not what the task computes."""
-  fast = tasks.load('lift', seed=5)
-  reference = composer.Environment(tasks.make_task('lift'), random_state=5,
-                                   strip_singleton_obs_buffer_dim=True,
-                                   recompile_mjcf_every_episode=False, max_reset_attempts=5)
-  spec = fast.action_spec()
-  random_state = np.random.RandomState(0)
-  a, b = fast.reset(), reference.reset()
-  for _ in range(120):
-    for key in a.observation:
-      np.testing.assert_array_equal(a.observation[key], b.observation[key])
-    assert (a.step_type, a.reward, a.discount) == (b.step_type, b.reward, b.discount)
-    action = random_state.uniform(spec.minimum, spec.maximum)
-    a, b = fast.step(action), reference.step(action)
+    """FastEnvironment changes where time goes, not what the task computes."""
+    fast = tasks.load('lift', seed=5)
+    reference = composer.Environment(tasks.make_task('lift'), random_state=5,
+                                     strip_singleton_obs_buffer_dim=True,
+                                     recompile_mjcf_every_episode=False, max_reset_attempts=5)
+    spec = fast.action_spec()
+    random_state = np.random.RandomState(0)
+    a, b = fast.reset(), reference.reset()
+    for _ in range(120):
+        for key in a.observation:
+            np.testing.assert_array_equal(a.observation[key], b.observation[key])
+        assert (a.step_type, a.reward, a.discount) == (b.step_type, b.reward, b.discount)
+        action = random_state.uniform(spec.minimum, spec.maximum)
+        a, b = fast.step(action), reference.step(action)
 
 
 def _yaw(quat):
-  return 2 * np.arctan2(quat[3], quat[0])
+    return 2 * np.arctan2(quat[3], quat[0])
 
 
 def test_prop_placement_stays_within_the_stated_ranges():
-  env = tasks.load('grasp_and_stack', seed=2)
-  tolerance = 2e-3  # Settling at reset moves a resting prop by well under a millimetre.
-  for _ in range(40):
-    env.reset()
-    world = env.task.world_state
-    for pos, quat, nominal in ((world.prism_pos, world.prism_quat, constants.PRISM_NOMINAL_XY),
-                               (world.cube_pos, world.cube_quat, constants.CUBE_NOMINAL_XY)):
-      assert np.all(np.abs(pos[:2] - nominal) <= constants.PLACEMENT_RANGE + tolerance)
-      assert abs(_yaw(quat)) <= constants.YAW_RANGE + tolerance
-    assert np.linalg.norm(world.prism_pos[:2] - world.cube_pos[:2]) >= constants.MIN_PROP_SEPARATION - tolerance
-    assert world.prism_pos[2] == pytest.approx(constants.PRISM_HALF_SIZE[2], abs=tolerance)
-    assert np.any(world.joint_vel[:6] != 0)  # The paper's random initial joint velocities.
+    env = tasks.load('grasp_and_stack', seed=2)
+    tolerance = 2e-3  # Settling at reset moves a resting prop by well under a millimetre.
+    for _ in range(40):
+        env.reset()
+        world = env.task.world_state
+        for pos, quat, nominal in ((world.prism_pos, world.prism_quat, constants.PRISM_NOMINAL_XY),
+                                   (world.cube_pos, world.cube_quat, constants.CUBE_NOMINAL_XY)):
+            assert np.all(np.abs(pos[:2] - nominal) <= constants.PLACEMENT_RANGE + tolerance)
+            assert abs(_yaw(quat)) <= constants.YAW_RANGE + tolerance
+        assert np.linalg.norm(world.prism_pos[:2] - world.cube_pos[:2]) >= constants.MIN_PROP_SEPARATION - tolerance
+        assert world.prism_pos[2] == pytest.approx(constants.PRISM_HALF_SIZE[2], abs=tolerance)
+        assert np.any(world.joint_vel[:6] != 0)  # The paper's random initial joint velocities.
 
 
 def test_starts_chain_where_the_previous_concept_ends():
-  full = grasp_and_stack.GraspAndStackConcept()
-  orient_concept = orient.OrientConcept()
-  for name, check in (('orient', lambda w: full.stage(w) == 1),   # Where Staging-1 ends.
-                      ('lift', lambda w: orient_concept.succeeded(w, {})),
-                      ('stack', lambda w: full.stage(w) == 3)):  # Where Staging-2 ends.
-    env = tasks.load(name, seed=4)
-    for _ in range(15):
-      env.reset()
-      assert check(env.task.world_state), name
-      assert env.task.definition.can_start(env.task.world_state), name
+    full = grasp_and_stack.GraspAndStackConcept()
+    orient_concept = orient.OrientConcept()
+    for name, check in (('orient', lambda w: full.stage(w) == 1),   # Where Staging-1 ends.
+                        ('lift', lambda w: orient_concept.succeeded(w, {})),
+                        ('stack', lambda w: full.stage(w) == 3)):  # Where Staging-2 ends.
+        env = tasks.load(name, seed=4)
+        for _ in range(15):
+            env.reset()
+            assert check(env.task.world_state), name
+            assert env.task.definition.can_start(env.task.world_state), name
 
 
 _ALLOWED_START_CONTACTS = {
@@ -121,42 +121,42 @@ _ALLOWED_START_CONTACTS = {
 
 @pytest.mark.parametrize('name', tasks.TASKS)
 def test_start_states_have_only_intended_contacts(name):
-  env = tasks.load(name, seed=9)
-  world = env.task.world
-  kinds = {}
-  for geom in world.hand.mjcf_model.find_all('geom'):
-    kinds[env.physics.bind(geom).element_id] = 'hand'
-  kinds[env.physics.bind(world.prism.geom).element_id] = 'prism'
-  kinds[env.physics.bind(world.cube.geom).element_id] = 'cube'
-  kinds[env.physics.bind(world.arena.table).element_id] = 'table'
-  for _ in range(10):
-    env.reset()
-    data = env.physics.data
-    for i in range(data.ncon):
-      contact = data.contact[i]
-      pair = tuple(sorted((kinds.get(contact.geom1, 'arm'), kinds.get(contact.geom2, 'arm'))))
-      assert pair in _ALLOWED_START_CONTACTS[name], (name, pair)
-      assert contact.dist > -2e-3, (name, pair, contact.dist)  # No interpenetration.
-  if name == 'stack':
-    assert env.task.world_state.contacts[world_module.CONTACT_PRISM_HAND] == 1.0
+    env = tasks.load(name, seed=9)
+    world = env.task.world
+    kinds = {}
+    for geom in world.hand.mjcf_model.find_all('geom'):
+        kinds[env.physics.bind(geom).element_id] = 'hand'
+    kinds[env.physics.bind(world.prism.geom).element_id] = 'prism'
+    kinds[env.physics.bind(world.cube.geom).element_id] = 'cube'
+    kinds[env.physics.bind(world.arena.table).element_id] = 'table'
+    for _ in range(10):
+        env.reset()
+        data = env.physics.data
+        for i in range(data.ncon):
+            contact = data.contact[i]
+            pair = tuple(sorted((kinds.get(contact.geom1, 'arm'), kinds.get(contact.geom2, 'arm'))))
+            assert pair in _ALLOWED_START_CONTACTS[name], (name, pair)
+            assert contact.dist > -2e-3, (name, pair, contact.dist)  # No interpenetration.
+    if name == 'stack':
+        assert env.task.world_state.contacts[world_module.CONTACT_PRISM_HAND] == 1.0
 
 
 def test_stack_start_holds_the_prism():
-  env = tasks.load('stack', seed=1)
-  env.reset()
-  start = env.task.world_state
-  for _ in range(10):
-    env.step(np.zeros(6))
-  held = env.task.world_state
-  offset = lambda w: w.prism_pos - w.pinch_pos
-  assert geometry.distance(offset(start), offset(held)) < 5e-3
+    env = tasks.load('stack', seed=1)
+    env.reset()
+    start = env.task.world_state
+    for _ in range(10):
+        env.step(np.zeros(6))
+    held = env.task.world_state
+    offset = lambda w: w.prism_pos - w.pinch_pos
+    assert geometry.distance(offset(start), offset(held)) < 5e-3
 
 
 def test_world_state_round_trips_through_the_full_observation():
-  env = tasks.load('grasp_and_stack', seed=0)
-  timestep = env.reset()
-  rebuilt = world_module.world_state_from_observation(timestep.observation)
-  for name in world_module.WorldState._fields:
-    np.testing.assert_array_equal(getattr(rebuilt, name), getattr(env.task.world_state, name))
-  with pytest.raises(KeyError, match="lacks 'world_state'"):
-    world_module.world_state_from_observation(tasks.load('orient', seed=0).reset().observation)
+    env = tasks.load('grasp_and_stack', seed=0)
+    timestep = env.reset()
+    rebuilt = world_module.world_state_from_observation(timestep.observation)
+    for name in world_module.WorldState._fields:
+        np.testing.assert_array_equal(getattr(rebuilt, name), getattr(env.task.world_state, name))
+    with pytest.raises(KeyError, match="lacks 'world_state'"):
+        world_module.world_state_from_observation(tasks.load('orient', seed=0).reset().observation)

@@ -14,146 +14,146 @@ Outcome = concept.Outcome
 
 
 def _step_once(env):
-  timestep = env.step(helpers.zero_action(env))
-  return timestep, env.task.outcome
+    timestep = env.step(helpers.zero_action(env))
+    return timestep, env.task.outcome
 
 
 def _assert_terminal(timestep, outcome, expected):
-  assert outcome is expected
-  assert timestep.last()
-  assert timestep.discount == 0.0
+    assert outcome is expected
+    assert timestep.last()
+    assert timestep.discount == 0.0
 
 
 def test_orient_hand_too_far():
-  env = tasks.load('orient', seed=0)
-  env.reset()
-  helpers.move_prism(env, [0.35, -0.2, constants.PRISM_HALF_SIZE[2]])
-  _assert_terminal(*_step_once(env), Outcome.HAND_TOO_FAR)
+    env = tasks.load('orient', seed=0)
+    env.reset()
+    helpers.move_prism(env, [0.35, -0.2, constants.PRISM_HALF_SIZE[2]])
+    _assert_terminal(*_step_once(env), Outcome.HAND_TOO_FAR)
 
 
 def test_orient_prism_tipped():
-  env = tasks.load('orient', seed=0)
-  env.reset()
-  prism = env.task.world_state.prism_pos.copy()
-  tilt = np.radians(30)
-  prism[2] = 0.06  # In the air, so it is still tipped after one 50 ms step of falling.
-  helpers.move_prism(env, prism, [np.cos(tilt / 2), np.sin(tilt / 2), 0., 0.])
-  _assert_terminal(*_step_once(env), Outcome.PRISM_TIPPED)
+    env = tasks.load('orient', seed=0)
+    env.reset()
+    prism = env.task.world_state.prism_pos.copy()
+    tilt = np.radians(30)
+    prism[2] = 0.06  # In the air, so it is still tipped after one 50 ms step of falling.
+    helpers.move_prism(env, prism, [np.cos(tilt / 2), np.sin(tilt / 2), 0., 0.])
+    _assert_terminal(*_step_once(env), Outcome.PRISM_TIPPED)
 
 
 def test_orient_success_in_lift_start_state_pays_the_bonus():
-  env = tasks.load('orient', seed=0)
-  env.reset()
-  # Lift starts in Orient's success set: put the orient world in a Lift start state.
-  lift.start_state(lift.LiftConfig())(env.physics, env.task.world, env.task.poser, np.random.RandomState(1))
-  env.physics.forward()
-  timestep, outcome = _step_once(env)
-  _assert_terminal(timestep, outcome, Outcome.SUCCESS)
-  assert timestep.reward == pytest.approx(env.task.definition.config.bonus)  # gamma_0 = 1.
+    env = tasks.load('orient', seed=0)
+    env.reset()
+    # Lift starts in Orient's success set: put the orient world in a Lift start state.
+    lift.start_state(lift.LiftConfig())(env.physics, env.task.world, env.task.poser, np.random.RandomState(1))
+    env.physics.forward()
+    timestep, outcome = _step_once(env)
+    _assert_terminal(timestep, outcome, Outcome.SUCCESS)
+    assert timestep.reward == pytest.approx(env.task.definition.config.bonus)  # gamma_0 = 1.
 
 
 def test_orient_time_limit_is_a_truncation():
-  env = tasks.load('orient', seed=0)
-  env.reset()
-  steps = 0
-  timestep = None
-  while timestep is None or not timestep.last():
-    timestep = env.step(helpers.zero_action(env))
-    steps += 1
-  assert env.task.outcome is Outcome.TIME_LIMIT
-  assert steps == constants.SUBTASK_STEP_LIMIT
-  assert timestep.discount == 1.0
+    env = tasks.load('orient', seed=0)
+    env.reset()
+    steps = 0
+    timestep = None
+    while timestep is None or not timestep.last():
+        timestep = env.step(helpers.zero_action(env))
+        steps += 1
+    assert env.task.outcome is Outcome.TIME_LIMIT
+    assert steps == constants.SUBTASK_STEP_LIMIT
+    assert timestep.discount == 1.0
 
 
 def test_lift_success():
-  env = tasks.load('lift', seed=0)
-  env.reset()
-  prism = env.task.world_state.prism_pos.copy()
-  prism[2] = 0.1  # 8.5 cm above rest; one step of falling loses about 1.2 cm.
-  helpers.move_prism(env, prism)
-  timestep, outcome = _step_once(env)
-  _assert_terminal(timestep, outcome, Outcome.SUCCESS)
-  assert timestep.reward == pytest.approx(env.task.definition.config.bonus)
+    env = tasks.load('lift', seed=0)
+    env.reset()
+    prism = env.task.world_state.prism_pos.copy()
+    prism[2] = 0.1  # 8.5 cm above rest; one step of falling loses about 1.2 cm.
+    helpers.move_prism(env, prism)
+    timestep, outcome = _step_once(env)
+    _assert_terminal(timestep, outcome, Outcome.SUCCESS)
+    assert timestep.reward == pytest.approx(env.task.definition.config.bonus)
 
 
 def test_lift_prism_left_cylinder():
-  env = tasks.load('lift', seed=0)
-  env.reset()
-  prism = env.task.world_state.prism_pos.copy()
-  prism[0] += 0.03  # The cylinder's radius is 2 cm.
-  helpers.move_prism(env, prism)
-  _assert_terminal(*_step_once(env), Outcome.PRISM_LEFT_CYLINDER)
+    env = tasks.load('lift', seed=0)
+    env.reset()
+    prism = env.task.world_state.prism_pos.copy()
+    prism[0] += 0.03  # The cylinder's radius is 2 cm.
+    helpers.move_prism(env, prism)
+    _assert_terminal(*_step_once(env), Outcome.PRISM_LEFT_CYLINDER)
 
 
 def test_lift_hand_too_far():
-  env = tasks.load('lift', seed=0)
-  env.reset()
-  env.physics.data.qpos[env.task.world.indices['qpos'][:6]] = constants.HOME_ARM_QPOS
-  env.physics.forward()
-  _assert_terminal(*_step_once(env), Outcome.HAND_TOO_FAR)
+    env = tasks.load('lift', seed=0)
+    env.reset()
+    env.physics.data.qpos[env.task.world.indices['qpos'][:6]] = constants.HOME_ARM_QPOS
+    env.physics.forward()
+    _assert_terminal(*_step_once(env), Outcome.HAND_TOO_FAR)
 
 
 def test_stack_prism_touched_table():
-  env = tasks.load('stack', seed=0)
-  env.reset()
-  cube = env.task.world_state.cube_pos
-  helpers.move_prism(env, [cube[0] + 0.1, cube[1], constants.PRISM_HALF_SIZE[2] - 1e-4])
-  _assert_terminal(*_step_once(env), Outcome.PRISM_TOUCHED_TABLE)
+    env = tasks.load('stack', seed=0)
+    env.reset()
+    cube = env.task.world_state.cube_pos
+    helpers.move_prism(env, [cube[0] + 0.1, cube[1], constants.PRISM_HALF_SIZE[2] - 1e-4])
+    _assert_terminal(*_step_once(env), Outcome.PRISM_TOUCHED_TABLE)
 
 
 def test_stack_prism_too_far_from_cube():
-  env = tasks.load('stack', seed=0)
-  env.reset()
-  helpers.move_cube(env, [0.35, -0.35, constants.CUBE_HALF_SIZE])
-  _assert_terminal(*_step_once(env), Outcome.PRISM_TOO_FAR_FROM_CUBE)
+    env = tasks.load('stack', seed=0)
+    env.reset()
+    helpers.move_cube(env, [0.35, -0.35, constants.CUBE_HALF_SIZE])
+    _assert_terminal(*_step_once(env), Outcome.PRISM_TOO_FAR_FROM_CUBE)
 
 
 def _stack_the_prism(env):
-  """Puts the held prism on the cube, lined up with it, in light contact."""
-  world = env.task.world_state
-  yaw = 2 * np.arctan2(world.cube_quat[3], world.cube_quat[0])
-  centre = world.cube_top_pos + np.array([0., 0., constants.PRISM_HALF_SIZE[2] - 5e-4])
-  grasp = stack.ReferenceGrasp()
-  random_state = np.random.RandomState(0)
-  grasp.ensure(env.physics, env.task.world, env.task.poser, random_state, 0.05)
-  helpers.move_cube(env, world.cube_pos)
-  env.physics.data.qpos[env.task.world.indices['cube_qpos'] + 3:][:4] = world.cube_quat
-  grasp.place(env.physics, env.task.world, env.task.poser, random_state, centre, yaw)
-  env.physics.forward()
+    """Puts the held prism on the cube, lined up with it, in light contact."""
+    world = env.task.world_state
+    yaw = 2 * np.arctan2(world.cube_quat[3], world.cube_quat[0])
+    centre = world.cube_top_pos + np.array([0., 0., constants.PRISM_HALF_SIZE[2] - 5e-4])
+    grasp = stack.ReferenceGrasp()
+    random_state = np.random.RandomState(0)
+    grasp.ensure(env.physics, env.task.world, env.task.poser, random_state, 0.05)
+    helpers.move_cube(env, world.cube_pos)
+    env.physics.data.qpos[env.task.world.indices['cube_qpos'] + 3:][:4] = world.cube_quat
+    grasp.place(env.physics, env.task.world, env.task.poser, random_state, centre, yaw)
+    env.physics.forward()
 
 
 def test_stack_success():
-  env = tasks.load('stack', seed=0)
-  env.reset()
-  _stack_the_prism(env)
-  timestep, outcome = _step_once(env)
-  _assert_terminal(timestep, outcome, Outcome.SUCCESS)
-  assert timestep.reward == pytest.approx(env.task.definition.config.bonus)
+    env = tasks.load('stack', seed=0)
+    env.reset()
+    _stack_the_prism(env)
+    timestep, outcome = _step_once(env)
+    _assert_terminal(timestep, outcome, Outcome.SUCCESS)
+    assert timestep.reward == pytest.approx(env.task.definition.config.bonus)
 
 
 def test_grasp_and_stack_success():
-  env = tasks.load('grasp_and_stack', seed=0)
-  env.reset()
-  _stack_the_prism(env)
-  timestep, outcome = _step_once(env)
-  _assert_terminal(timestep, outcome, Outcome.SUCCESS)
-  assert timestep.reward == env.task.definition.config.w_stack
+    env = tasks.load('grasp_and_stack', seed=0)
+    env.reset()
+    _stack_the_prism(env)
+    timestep, outcome = _step_once(env)
+    _assert_terminal(timestep, outcome, Outcome.SUCCESS)
+    assert timestep.reward == env.task.definition.config.w_stack
 
 
 def test_grasp_and_stack_prism_off_table():
-  env = tasks.load('grasp_and_stack', seed=0)
-  env.reset()
-  helpers.move_prism(env, [0.5, -0.4, constants.PRISM_HALF_SIZE[2]])
-  _assert_terminal(*_step_once(env), Outcome.PRISM_OFF_TABLE)
+    env = tasks.load('grasp_and_stack', seed=0)
+    env.reset()
+    helpers.move_prism(env, [0.5, -0.4, constants.PRISM_HALF_SIZE[2]])
+    _assert_terminal(*_step_once(env), Outcome.PRISM_OFF_TABLE)
 
 
 def test_grasp_and_stack_time_limit():
-  env = tasks.load('grasp_and_stack', seed=0)
-  timestep = env.reset()
-  steps = 0
-  while not timestep.last():
-    timestep = env.step(helpers.zero_action(env))
-    steps += 1
-  assert steps == constants.FULL_TASK_STEP_LIMIT
-  assert env.task.outcome is Outcome.TIME_LIMIT
-  assert timestep.discount == 1.0
+    env = tasks.load('grasp_and_stack', seed=0)
+    timestep = env.reset()
+    steps = 0
+    while not timestep.last():
+        timestep = env.step(helpers.zero_action(env))
+        steps += 1
+    assert steps == constants.FULL_TASK_STEP_LIMIT
+    assert env.task.outcome is Outcome.TIME_LIMIT
+    assert timestep.discount == 1.0
