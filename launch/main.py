@@ -4,7 +4,8 @@
 
 On a fresh 2-core machine this takes a few minutes. It trains the multilevel network's root selector
 with DQN over frozen children (the paper's no-op variant for children chosen outside their validity
-region), evaluates the trained network on 100 randomized episodes, records one episode as a rerun
+region), evaluates the trained network on 100 randomized episodes (masking such children, as a
+deployed network does), records one episode as a rerun
 timeline, benchmarks every task against the raw MuJoCo ceiling and renders each task's start state;
 then it says where each output is. Concepts default to the scripted ones until learned weights ship in
 `assets/weights/`.
@@ -49,14 +50,13 @@ def main():
     print('2/5 evaluating the trained network on 100 episodes')
     evaluation_json = os.path.join(out, 'evaluation.json')
     checkpoint = os.path.join(selector_dir, 'dqn.npz')
-    evaluate.main(['--network', 'multilevel', '--concepts', concepts, '--invalid-child', 'noop',
+    evaluate.main(['--network', 'multilevel', '--concepts', concepts, '--invalid-child', 'mask',
                    '--episodes', '100', '--seed', str(args.seed + 1), '--selector-checkpoint', checkpoint,
                    '--json', evaluation_json])
     print('3/5 recording one episode')
     recording = os.path.join(out, 'episode.rrd')
-    policy = evaluate.root_policy_from_checkpoint(checkpoint, 'multilevel', concepts, 'noop')
-    record.record('multilevel', concepts, args.seed + 2, recording, root_policy=policy,
-                  invalid_child='noop')
+    policy = evaluate.root_policy_from_checkpoint(checkpoint, 'multilevel', concepts, 'mask')
+    record.record('multilevel', concepts, args.seed + 2, recording, root_policy=policy)
     print('4/5 benchmarking the environments')
     bench_json = os.path.join(out, 'bench_env.json')
     subprocess.run([sys.executable, '-m', 'launch.bench_env', '--steps', str(args.bench_steps),

@@ -3,7 +3,9 @@
   python -m launch.train_selector --network multilevel --concepts scripted \
       --max-env-steps 22000 --seed 0 --out runs/selector --json runs/selector/result.json
 
-As in the paper, every 50 training episodes the greedy policy is evaluated on 10 episodes. The x-axis is
+As in the paper, every 50 training episodes the greedy policy is evaluated on 10 episodes. Training can
+use the paper's no-op variant for children chosen outside their validity region (`--invalid-child
+noop`) or masks (the default); evaluation, like deployment, masks them out unless told otherwise. The x-axis is
 training transitions (environment steps of training episodes only); evaluation transitions are counted
 apart. Outputs in OUT: `metrics.csv`, `learning_curve.png`, `dqn.npz` (the checkpoint) and
 `progress.json`; a killed run started again with the same OUT resumes from its last evaluation. The
@@ -67,6 +69,9 @@ def main(argv=None):
     parser.add_argument('--invalid-child', choices=('mask', 'noop'), default='mask',
                         help='mask children outside their validity region out of the choice, or (the '
                              "paper's variant) let them be chosen and answer with one no-op step")
+    parser.add_argument('--eval-invalid-child', choices=('mask', 'noop'), default='mask',
+                        help='how evaluation episodes treat children outside their validity region: '
+                             'a deployed network masks them out by default')
     parser.add_argument('--stop-at-target', action='store_true',
                         help='stop at the first evaluation that reaches 95%% success')
     parser.add_argument('--no-progress', action='store_true')
@@ -78,7 +83,7 @@ def main(argv=None):
     checkpoint = os.path.join(args.out, 'dqn.npz')
     progress_path = os.path.join(args.out, 'progress.json')
     settings = dict(network=args.network, concepts=args.concepts, invalid_child=args.invalid_child,
-                    seed=args.seed)
+                    eval_invalid_child=args.eval_invalid_child, seed=args.seed)
 
     # Selectors other than the root keep their fixed rules.
     network = library.build(args.network, args.concepts, invalid_child=args.invalid_child)
@@ -105,7 +110,7 @@ def main(argv=None):
     def record_evaluation():
         policy.refresh()
         start = time.perf_counter()
-        rate, mean_return, steps = evaluate(args.network, args.concepts, args.invalid_child, policy,
+        rate, mean_return, steps = evaluate(args.network, args.concepts, args.eval_invalid_child, policy,
                                             args.seed + _EVAL_SEED_OFFSET + progress['episodes'],
                                             args.eval_episodes)
         progress['agent_seconds'] += 0.0  # Evaluation's acting is counted in the environment's time.
