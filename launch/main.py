@@ -44,7 +44,7 @@ def main():
     os.makedirs(out, exist_ok=True)
     selector_dir = os.path.join(out, 'selector')
     print(f'1/5 training the multilevel selector over {concepts} concepts ({args.max_env_steps} transitions)')
-    train_selector.main(['--network', 'multilevel', '--concepts', concepts, '--invalid-child', 'noop',
+    train_selector.main(['--network', 'multilevel', '--concepts', concepts,
                          '--max-env-steps', str(args.max_env_steps), '--seed', str(args.seed),
                          '--out', selector_dir])
     print('2/5 evaluating the trained network on 100 episodes')

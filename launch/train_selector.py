@@ -3,9 +3,10 @@
   python -m launch.train_selector --network multilevel --concepts scripted \
       --max-env-steps 22000 --seed 0 --out runs/selector --json runs/selector/result.json
 
-As in the paper, every 50 training episodes the greedy policy is evaluated on 10 episodes. Training can
-use the paper's no-op variant for children chosen outside their validity region (`--invalid-child
-noop`) or masks (the default); evaluation, like deployment, masks them out unless told otherwise. The x-axis is
+As in the paper, every 50 training episodes the greedy policy is evaluated on 10 episodes. Training uses
+the paper's no-op variant for children chosen outside their validity region (`--invalid-child noop`,
+the default: the selector learns from those choices what each child's region is) or masks; evaluation,
+like deployment, masks such children out unless `--eval-invalid-child noop`. The x-axis is
 training transitions (environment steps of training episodes only); evaluation transitions are counted
 apart. Outputs in OUT: `metrics.csv`, `learning_curve.png`, `dqn.npz` (the checkpoint) and
 `progress.json`; a killed run started again with the same OUT resumes from its last evaluation. The
@@ -66,9 +67,10 @@ def main(argv=None):
     parser.add_argument('--json', default=None, help='results JSON (default OUT/result.json)')
     parser.add_argument('--eval-every', type=int, default=EVAL_EVERY_EPISODES, help='training episodes')
     parser.add_argument('--eval-episodes', type=int, default=EVAL_EPISODES)
-    parser.add_argument('--invalid-child', choices=('mask', 'noop'), default='mask',
-                        help='mask children outside their validity region out of the choice, or (the '
-                             "paper's variant) let them be chosen and answer with one no-op step")
+    parser.add_argument('--invalid-child', choices=('mask', 'noop'), default='noop',
+                        help="in training, let children outside their validity region be chosen and "
+                             "answer with one no-op step (the paper's variant, the default), or mask "
+                             'them out of the choice')
     parser.add_argument('--eval-invalid-child', choices=('mask', 'noop'), default='mask',
                         help='how evaluation episodes treat children outside their validity region: '
                              'a deployed network masks them out by default')

@@ -45,6 +45,9 @@ _JOINT_LIMITS = np.concatenate([constants.ARM_VELOCITY_LIMITS,
 _JOINT_NAMES = tuple(f'joint_{i}' for i in range(1, 7)) + ('finger_1', 'finger_2', 'finger_3')
 
 
+_CONTROLLED_INDEX = {}  # controlled_joints tuple -> index array, built once per tuple.
+
+
 def joint_sin_cos(joint_pos: np.ndarray) -> np.ndarray:
     """Sines then cosines of joint angles: continuous across the unlimited joints' wrap."""
     return np.concatenate([np.sin(joint_pos), np.cos(joint_pos)])
@@ -83,8 +86,12 @@ class ConceptDefinition(abc.ABC):
     def joint_velocities(self, action: np.ndarray) -> np.ndarray:
         """The nine target joint velocities: the policy's action plus the concept's hard-coded parts."""
         velocities = self.hard_coded_velocities()
-        velocities[list(self.controlled_joints)] = action
+        velocities[self._controlled_index] = action
         return velocities
+
+    @property
+    def _controlled_index(self):
+        return _CONTROLLED_INDEX.setdefault(self.controlled_joints, np.array(self.controlled_joints))
 
     @abc.abstractmethod
     def hard_coded_velocities(self) -> np.ndarray:

@@ -95,6 +95,7 @@ class ConceptTask(composer.Task):
     def after_compile(self, physics, random_state):
         del random_state  # Unused.
         self._world.bind(physics)
+        initializers.set_props_apart_by_default(physics, self._world)
         self._observe(physics, begin=True)  # The observation updater reads shapes at compile time.
 
     def initialize_episode(self, physics, random_state):
@@ -106,7 +107,7 @@ class ConceptTask(composer.Task):
     def before_step(self, physics, action, random_state):
         del random_state  # Unused.
         action = actions.validate_action(action, self._action_spec)
-        physics.data.ctrl[self._world.indices['ctrl']] = self._definition.joint_velocities(action)
+        physics.data.ctrl[self._world.indices['ctrl_slice']] = self._definition.joint_velocities(action)
 
     def after_step(self, physics, random_state):
         del random_state  # Unused.

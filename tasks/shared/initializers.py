@@ -135,12 +135,29 @@ def settle(physics, world, joint_velocities, num_steps: int, pinned=None):
       pinned: optional (qpos_address, qvel_address, pos, quat) of a free body kept still while the
         fingers close on it, so that a grasp forms without the body falling first.
     """
+    model, data = physics.model.ptr, physics.data.ptr
     physics.data.ctrl[world.indices['ctrl']] = joint_velocities
-    # Legacy stepping finishes the step that mj_step1 began, so positions set by hand need a forward.
-    mujoco.mj_forward(physics.model.ptr, physics.data.ptr)
+    # mj_step begins with a forward pass of the state set by hand (unlike dm_control's legacy step,
+    # which finishes a step that mj_step1 began).
+    if pinned is None:
+        mujoco.mj_step(model, data, num_steps)
+        return
     for _ in range(num_steps):
-        physics.step()
-        if pinned is not None:
-            set_free_body(physics, *pinned)
-    if pinned is not None:
-        mujoco.mj_forward(physics.model.ptr, physics.data.ptr)
+        mujoco.mj_step(model, data)
+        set_free_body(physics, *pinned)
+    mujoco.mj_forward(model, data)
+
+
+def set_props_apart_by_default(physics, world):
+    """Makes the props' default pose (their qpos0) rest apart at their nominal places.
+
+    Every reset starts with `mj_resetData` and a forward pass at qpos0; with both props at the origin,
+    inside each other, that pass solves deep contacts before the start state is even drawn. Only the
+    free joints' qpos0 may change: a hinge's qpos0 is the zero its angle is measured from.
+    """
+    indices = world.indices
+    qpos0 = physics.model.qpos0
+    for address, xy, z in ((indices['prism_qpos'], constants.PRISM_NOMINAL_XY, constants.PRISM_HALF_SIZE[2]),
+                           (indices['cube_qpos'], constants.CUBE_NOMINAL_XY, constants.CUBE_HALF_SIZE)):
+        qpos0[address:address + 3] = [xy[0], xy[1], z]
+        qpos0[address + 3:address + 7] = [1., 0., 0., 0.]

@@ -46,8 +46,7 @@ CONTACT_PRISM_TABLE, CONTACT_PRISM_CUBE, CONTACT_PRISM_HAND, CONTACT_CUBE_HAND =
 _OTHER, _TABLE, _PRISM, _CUBE, _HAND = range(5)  # Kinds of geom, for classifying contacts.
 _NUM_KINDS = 5
 _CONTACT_PAIRS = ((_PRISM, _TABLE), (_PRISM, _CUBE), (_PRISM, _HAND), (_CUBE, _HAND))
-_PAIR_CODES = np.array([a * _NUM_KINDS + b for a, b in _CONTACT_PAIRS])
-_PAIR_CODES_SWAPPED = np.array([b * _NUM_KINDS + a for a, b in _CONTACT_PAIRS])
+_PAIR_CODE_LIST = tuple((a * _NUM_KINDS + b, b * _NUM_KINDS + a) for a, b in _CONTACT_PAIRS)
 
 
 WORLD_STATE_SIZE = sum(WORLD_STATE_SIZES.values())
@@ -127,6 +126,8 @@ class World:
             prism_qvel=model.jnt_dofadr[physics.bind(self.prism_joint).element_id],
             cube_qvel=model.jnt_dofadr[physics.bind(self.cube_joint).element_id],
         )
+        for name in ('qpos', 'qvel', 'ctrl'):
+            self._indices[name + '_slice'] = _as_slice(self._indices[name])
         return self._indices
 
     @property
@@ -139,13 +140,13 @@ class World:
         """Reads the world state from `physics` (positions must be up to date, as after a step)."""
         idx = self.indices
         data = physics.data.ptr
+        contacts = np.zeros(len(_CONTACT_PAIRS))
         if data.ncon:
             kinds = idx['geom_kind'][data.contact.geom]  # (ncon, 2)
-            present = np.zeros(_NUM_KINDS * _NUM_KINDS, dtype=bool)
-            present[kinds[:, 0] * _NUM_KINDS + kinds[:, 1]] = True
-            contacts = (present[_PAIR_CODES] | present[_PAIR_CODES_SWAPPED]).astype(np.float64)
-        else:
-            contacts = np.zeros(len(_CONTACT_PAIRS))
+            present = set((kinds[:, 0] * _NUM_KINDS + kinds[:, 1]).tolist())
+            for i, (code, swapped) in enumerate(_PAIR_CODE_LIST):
+                if code in present or swapped in present:
+                    contacts[i] = 1.0
         # One gather per MuJoCo array; the fields are rows of these fresh copies.
         bodies = idx['bodies']
         body_pos = data.xpos[bodies]
@@ -153,8 +154,8 @@ class World:
         prop_xmat = data.xmat[bodies[3:]]
         site_pos = data.site_xpos[idx['sites']]
         return WorldState(
-            joint_pos=data.qpos[idx['qpos']],
-            joint_vel=data.qvel[idx['qvel']],
+            joint_pos=data.qpos[idx['qpos_slice']].copy(),
+            joint_vel=data.qvel[idx['qvel_slice']].copy(),
             pinch_pos=site_pos[0],
             pinch_xmat=data.site_xmat[idx['pinch']].copy(),
             thumb_tip_pos=body_pos[0],
@@ -169,3 +170,10 @@ class World:
             cube_xmat=prop_xmat[1],
             cube_top_pos=site_pos[2],
             contacts=contacts)
+
+
+def _as_slice(indices: np.ndarray):
+    """A slice equal to `indices` where they are contiguous (a view, not a gather), else the array."""
+    if len(indices) and np.array_equal(indices, np.arange(indices[0], indices[0] + len(indices))):
+        return slice(int(indices[0]), int(indices[0]) + len(indices))
+    return indices
