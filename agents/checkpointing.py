@@ -63,12 +63,21 @@ def save(path: str, *, agent: str, config: Mapping[str, Any],
         payload[name] = value
     payload[_HEADER_KEY] = np.frombuffer(header.encode('utf-8'), dtype=np.uint8)
 
+    write_atomically(path, lambda f: np.savez(f, **payload))
+
+
+def write_atomically(path: str, write) -> None:
+    """Calls `write(binary_file)` on a temporary file beside `path`, then renames it over `path`.
+
+    The temporary file is fsync'ed before the rename and the directory after it, so a crash leaves
+    either the old file or the new one, never a torn file.
+    """
     directory = os.path.dirname(os.path.abspath(path))
     fd, tmp_path = tempfile.mkstemp(dir=directory, prefix='.' + os.path.basename(path),
                                     suffix='.tmp')
     try:
         with os.fdopen(fd, 'wb') as f:
-            np.savez(f, **payload)
+            write(f)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp_path, path)

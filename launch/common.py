@@ -1,30 +1,22 @@
 """What every launcher shares: output folders, resumable progress, CSV metrics and curves."""
 
 import csv
+import io
 import json
 import os
-import tempfile
 
 import matplotlib
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # pylint: disable=g-import-not-at-top
 
+from agents import checkpointing  # pylint: disable=g-import-not-at-top
+
 
 def write_json_atomically(path: str, payload) -> None:
     """Writes JSON to a temporary file beside `path`, then renames it over `path`."""
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=directory, prefix='.tmp-', suffix='.json')
-    try:
-        with os.fdopen(handle, 'w') as f:
-            json.dump(payload, f, indent=2)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(temporary, path)
-    except BaseException:
-        if os.path.exists(temporary):
-            os.remove(temporary)
-        raise
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    text = json.dumps(payload, indent=2).encode('utf-8')
+    checkpointing.write_atomically(path, lambda f: f.write(text))
 
 
 def read_json(path: str):
@@ -35,17 +27,30 @@ def read_json(path: str):
         raise ValueError(f'{path} is corrupt ({e}); delete it to start afresh') from e
 
 
+def load_progress(path: str, settings: dict, checkpoint: str):
+    """The progress of an earlier run in the same folder, or None for a fresh start.
+
+    Raises ValueError if the folder holds a run with other settings.
+    """
+    if not (os.path.exists(path) and os.path.exists(checkpoint)):
+        return None
+    stored = read_json(path)
+    if stored.get('settings') != settings:
+        raise ValueError(f'{os.path.dirname(path)} holds a run with {stored.get("settings")}, not '
+                         f'{settings}; use another --out')
+    return stored
+
+
 def write_csv(path: str, rows) -> None:
     """Rewrites `path` with `rows` (dicts with the same keys), atomically."""
     if not rows:
         return
-    directory = os.path.dirname(os.path.abspath(path))
-    handle, temporary = tempfile.mkstemp(dir=directory, prefix='.tmp-', suffix='.csv')
-    with os.fdopen(handle, 'w', newline='') as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    os.replace(temporary, path)
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]))
+    writer.writeheader()
+    writer.writerows(rows)
+    data = buffer.getvalue().encode('utf-8')
+    checkpointing.write_atomically(path, lambda f: f.write(data))
 
 
 def plot_curve(path: str, x, ys: dict, xlabel: str, title: str) -> None:

@@ -71,10 +71,11 @@ def main(argv=None):
     factory = functools.partial(tasks.load, args.concept)
     config = trpo_config.TRPOConfig()
     progress = dict(settings=settings, updates=[], evaluations=[], wall_seconds=0.0, best_success=-1.0)
-    if os.path.exists(progress_path) and os.path.exists(checkpoint):
-        stored = common.read_json(progress_path)
-        if stored.get('settings') != settings:
-            parser.error(f'{args.out} holds a run with {stored.get("settings")}, not {settings}')
+    try:
+        stored = common.load_progress(progress_path, settings, checkpoint)
+    except ValueError as e:
+        parser.error(str(e))
+    if stored is not None:
         agent = trpo_agent.TRPO.from_checkpoint(checkpoint, factory, seed=args.seed, num_workers=args.workers)
         progress = stored
         print(f'resuming from {checkpoint}: {agent.num_steps} steps, {agent.num_updates} updates')

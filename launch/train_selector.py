@@ -97,11 +97,11 @@ def main(argv=None):
     policy = learned.DQNSelectorPolicy(agent)
     progress = dict(settings=settings, episodes=0, env_steps=0, decisions=0, eval_env_steps=0,
                     evaluations=[], agent_seconds=0.0, wall_seconds=0.0)
-    if os.path.exists(progress_path) and os.path.exists(checkpoint):
-        stored = common.read_json(progress_path)
-        if stored.get('settings') != settings:
-            parser.error(f'{args.out} holds a run with {stored.get("settings")}, not {settings}; '
-                         f'use another --out')
+    try:
+        stored = common.load_progress(progress_path, settings, checkpoint)
+    except ValueError as e:
+        parser.error(str(e))
+    if stored is not None:
         agent.restore(checkpoint)
         progress = stored
         loop.env_steps = progress['env_steps']

@@ -142,10 +142,8 @@ def start_state(config: GraspAndStackConfig):
         prism, cube = initializers.sample_prop_poses(random_state)
         initializers.place_props_on_table(physics, world, prism, cube)
         target = np.asarray(config.start_pinch_pos) + random_state.uniform(-1, 1, 3) * config.start_range
-        arm_qpos = poser.solve(physics, target, initializers.pinch_down_quat(0.0))
-        initializers.set_arm(physics, world, arm_qpos, constants.FINGERS_OPEN_QPOS, random_state)
-        initializers.settle(physics, world, definition.hard_coded_velocities(),
-                            num_steps=initializers.SETTLE_STEPS)
-        initializers.add_joint_velocity_noise(physics, world, random_state)
+        initializers.place_hand(physics, world, poser, random_state, target, 0.0,
+                                constants.FINGERS_OPEN_QPOS, definition.hard_coded_velocities(),
+                                joint_noise=True)
 
     return initialize

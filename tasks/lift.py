@@ -120,11 +120,7 @@ def start_state(config: LiftConfig):
         target = (np.array([prism[0], prism[1], constants.PRISM_HALF_SIZE[2] + pre_grasp_height])
                   + random_state.uniform(-1, 1, 3) * config.start_position_range)
         yaw = prism[2] + random_state.uniform(-1, 1) * config.start_yaw_range
-        arm_qpos = poser.solve(physics, target, initializers.pinch_down_quat(yaw))
-        initializers.set_arm(physics, world, arm_qpos, constants.FINGERS_OPEN_QPOS, random_state,
-                             noise=False)
-        initializers.settle(physics, world, definition.hard_coded_velocities(),
-                            num_steps=initializers.SETTLE_STEPS)
-        initializers.add_joint_velocity_noise(physics, world, random_state)
+        initializers.place_hand(physics, world, poser, random_state, target, yaw,
+                                constants.FINGERS_OPEN_QPOS, definition.hard_coded_velocities())
 
     return initialize

@@ -14,6 +14,7 @@ from tasks.shared import concept
 from tasks.shared import constants
 from tasks.shared import geometry
 from tasks.shared import initializers
+from tasks.shared import shaping
 
 
 @dataclasses.dataclass(frozen=True)
@@ -51,8 +52,7 @@ class OrientConcept(concept.ConceptDefinition):
 
     def __init__(self, config: OrientConfig = OrientConfig()):
         super().__init__(config)
-        self._axes = geometry.axis_indices(config.grasp_axes)
-        self._theta_xy_max = 45.0 if len(self._axes) > 1 else 90.0
+        self._axes, self._theta_xy_max = shaping.grasp_axes(config)
 
     def hard_coded_velocities(self):
         velocities = np.zeros(constants.NUM_JOINTS)
@@ -108,9 +108,7 @@ class OrientConcept(concept.ConceptDefinition):
         d, theta_xy, theta_z = self.errors(world)
         if d < c.distance_tolerance and theta_xy < c.angle_tolerance:
             return decay * c.bonus
-        r_theta = 1.0 - (0.5 * (theta_xy / self._theta_xy_max + theta_z / 90.0)) ** c.alpha_theta
-        r_d = 1.0 - (min(d, c.d_max) / c.d_max) ** c.alpha_d
-        return decay * (c.w_theta * r_theta + c.w_d * r_d)
+        return decay * shaping.align_and_reach(c, d, theta_xy, theta_z, self._theta_xy_max)
 
     def reward_bounds(self):
         return 0.0, self.config.bonus
@@ -127,11 +125,7 @@ def start_state(config: OrientConfig):
         target = (np.array([prism[0], prism[1], constants.PRISM_HALF_SIZE[2] + config.start_height])
                   + initializers.uniform_in_ball(random_state, config.start_range))
         yaw = random_state.uniform(-1, 1) * config.start_yaw_range
-        arm_qpos = poser.solve(physics, target, initializers.pinch_down_quat(yaw))
-        initializers.set_arm(physics, world, arm_qpos, constants.FINGERS_OPEN_QPOS, random_state,
-                             noise=False)
-        initializers.settle(physics, world, definition.hard_coded_velocities(),
-                            num_steps=initializers.SETTLE_STEPS)
-        initializers.add_joint_velocity_noise(physics, world, random_state)
+        initializers.place_hand(physics, world, poser, random_state, target, yaw,
+                                constants.FINGERS_OPEN_QPOS, definition.hard_coded_velocities())
 
     return initialize

@@ -16,6 +16,7 @@ from tasks.shared import concept
 from tasks.shared import constants
 from tasks.shared import geometry
 from tasks.shared import initializers
+from tasks.shared import shaping
 from tasks.shared import world as world_module
 
 
@@ -52,8 +53,7 @@ class StackConcept(concept.ConceptDefinition):
 
     def __init__(self, config: StackConfig = StackConfig()):
         super().__init__(config)
-        self._axes = geometry.axis_indices(config.grasp_axes)
-        self._theta_xy_max = 45.0 if len(self._axes) > 1 else 90.0
+        self._axes, self._theta_xy_max = shaping.grasp_axes(config)
 
     def hard_coded_velocities(self):
         velocities = np.zeros(constants.NUM_JOINTS)
@@ -109,9 +109,7 @@ class StackConcept(concept.ConceptDefinition):
         d, theta_xy, theta_z = self.errors(world)
         if self._stacked(d, theta_xy, world):
             return decay * c.bonus
-        r_theta = 1.0 - (0.5 * (theta_xy / self._theta_xy_max + theta_z / 90.0)) ** c.alpha_theta
-        r_d = 1.0 - (min(d, c.d_max) / c.d_max) ** c.alpha_d
-        return decay * (c.w_theta * r_theta + c.w_d * r_d)
+        return decay * shaping.align_and_reach(c, d, theta_xy, theta_z, self._theta_xy_max)
 
     def reward_bounds(self):
         return 0.0, self.config.bonus

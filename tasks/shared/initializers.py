@@ -122,6 +122,16 @@ def set_arm(physics, world, arm_qpos, finger_qpos, random_state, noise=True):
     physics.data.qvel[indices['qvel']] = 0.
 
 
+def place_hand(physics, world, poser, random_state, pinch_pos, yaw, finger_qpos, hold_velocities,
+               joint_noise=False):
+    """Puts the hand by IK at `pinch_pos` pointing down at `yaw`, lets the start settle with
+    `hold_velocities` commanded, then adds the paper's random initial joint velocities."""
+    arm_qpos = poser.solve(physics, pinch_pos, pinch_down_quat(yaw))
+    set_arm(physics, world, arm_qpos, finger_qpos, random_state, noise=joint_noise)
+    settle(physics, world, hold_velocities, num_steps=SETTLE_STEPS)
+    add_joint_velocity_noise(physics, world, random_state)
+
+
 def add_joint_velocity_noise(physics, world, random_state):
     """The paper's small random initial angular velocities of the arm joints."""
     arm = world.indices['qvel'][:constants.NUM_ARM_JOINTS]
