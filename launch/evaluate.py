@@ -14,6 +14,7 @@ import time
 
 import tqdm
 
+from cnrl_suite import classical
 from cnrl_suite import hierarchy
 from cnrl_suite import library
 from launch import common
@@ -37,6 +38,8 @@ def evaluate(network_name, concept_source, episodes, seed, root_policy=None, inv
     failures = collections.Counter()
     activations, concept_steps = collections.Counter(), collections.Counter()
     successes = 0
+    kinematics = classical.shared_kinematics()
+    solves_before = kinematics.solves
     start = time.perf_counter()
     for _ in tqdm.trange(episodes, desc=f'evaluate {network_name}', disable=not progress):
         summary = loop.run_episode()
@@ -50,7 +53,8 @@ def evaluate(network_name, concept_source, episodes, seed, root_policy=None, inv
                 episodes=episodes, successes=successes, success_rate=successes / episodes,
                 env_steps=loop.env_steps, failures=dict(failures), activations=dict(activations),
                 concept_steps=dict(concept_steps), decisions=dict(loop.decisions),
-                steps_per_second=loop.env_steps / seconds, wall_seconds=seconds)
+                steps_per_second=loop.env_steps / seconds, wall_seconds=seconds,
+                ik_solves_per_episode=(kinematics.solves - solves_before) / episodes)
 
 
 def main(argv=None):
@@ -74,7 +78,8 @@ def main(argv=None):
                       progress=not args.no_progress)
     result['root_policy'] = args.selector_checkpoint or 'rule'
     print(f'{result["successes"]}/{result["episodes"]} succeeded ({100 * result["success_rate"]:.1f}%), '
-          f'{result["env_steps"]} env steps, {result["steps_per_second"]:.0f} steps/s')
+          f'{result["env_steps"]} env steps, {result["steps_per_second"]:.0f} steps/s, '
+          f'{result["ik_solves_per_episode"]:.1f} IK solves per episode')
     print(f'failures: {result["failures"] or "none"}')
     print(f'activations: {result["activations"]}')
     if args.json:

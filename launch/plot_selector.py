@@ -59,8 +59,9 @@ def main(argv=None):
     if not runs:
         parser.error(f'no finished train_selector runs in {args.runs}')
     os.makedirs(args.out, exist_ok=True)
+    first = max(r[1]['evaluations'][0]['env_steps'] for r in runs)  # Every seed has a value from here.
     last = max(r[1]['evaluations'][-1]['env_steps'] for r in runs)
-    grid = np.linspace(0, last, 200)
+    grid = np.linspace(first, last, 200)
     success = [held(r[1]['evaluations'], 'success_rate', grid) for r in runs]
     returns = [held(r[1]['evaluations'], 'mean_return', grid) for r in runs]
     import matplotlib.pyplot as plt  # pylint: disable=g-import-not-at-top

@@ -9,7 +9,7 @@ from tasks import stack
 from tasks.shared import concept_task
 from tasks.shared import environment
 from tasks.shared import world as world_module
-from tasks.shared.concept import Outcome  # pylint: disable=unused-import
+from tasks.shared.concept import Outcome  # Re-exported: `tasks.Outcome`.  # pylint: disable=unused-import
 
 # name: (config class, concept definition class, start-state factory, observe the world state).
 _REGISTRY = {

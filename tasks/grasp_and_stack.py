@@ -17,7 +17,6 @@ from tasks.shared import concept
 from tasks.shared import constants
 from tasks.shared import geometry
 from tasks.shared import initializers
-from tasks.shared import world as world_module
 
 
 @dataclasses.dataclass(frozen=True)

@@ -4,7 +4,6 @@ from typing import Callable, Optional
 
 from dm_control import composer
 from dm_control.composer.observation import observable
-import numpy as np
 
 from tasks.shared import actions
 from tasks.shared import concept as concept_module

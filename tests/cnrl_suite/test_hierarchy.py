@@ -6,7 +6,6 @@ import pytest
 from cnrl_suite import concepts
 from cnrl_suite import hierarchy
 from cnrl_suite import library
-import tasks
 from tasks.shared import concept as concept_module
 from tests.tasks import helpers
 

@@ -1,7 +1,6 @@
 """Every task passes dm_env's EnvironmentTestMixin, with episodes that really reach LAST."""
 
 from absl.testing import absltest
-from absl.testing import parameterized
 from dm_env import test_utils
 import numpy as np
 
