@@ -266,8 +266,7 @@ class HierarchicalLoop:
         terminations = self._check_terminations()
         if self._timestep.last():
             self._episode_over = True
-            self._outcome = getattr(self.environment.task, 'outcome', None) or (
-                Outcome.SUCCESS if self._timestep.discount == 0 and env_reward > 0 else Outcome.TIME_LIMIT)
+            self._outcome = self.environment.task.outcome  # A ConceptTask says how its episode ended.
             root = self._stack[0]
             terminations.append(Termination(self._episode_step, root.node.name, self._outcome, root.steps))
             self.last_terminations.append(terminations[-1])
@@ -307,8 +306,11 @@ class HierarchicalLoop:
         """Pops the activation at `depth` and all above it; its parent will pick again."""
         ended = []
         for activation in reversed(self._stack[depth:]):
-            own = reason if activation is self._stack[depth] else Outcome.SUCCESS if (
-                activation.node.definition.succeeded(self.world, activation.context)) else reason
+            # Those above the one that ended go with it, as successes if they had reached their goal.
+            own = reason
+            if activation is not self._stack[depth] and activation.node.definition.succeeded(
+                    self.world, activation.context):
+                own = Outcome.SUCCESS
             ended.append(Termination(self._episode_step, activation.node.name, own, activation.steps))
             self._ended.append(activation.node.name)
         self.last_terminations.extend(ended)

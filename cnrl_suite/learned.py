@@ -4,6 +4,7 @@ Both act in numpy from a copy of the agent's parameters (a jitted forward pass c
 against about 5 us in numpy for these small MLPs, and acting happens every step).
 """
 
+import functools
 import os
 
 from dm_env import specs
@@ -12,6 +13,7 @@ import numpy as np
 from agents.dqn import actor as dqn_actor
 from agents.trpo import agent as trpo_agent
 from cnrl_suite import concepts
+import tasks
 from tasks import lift
 from tasks import orient
 from tasks import stack
@@ -60,8 +62,6 @@ class TRPOConceptPolicy:
 
 def load_trpo_policy(path: str, definition) -> TRPOConceptPolicy:
     """The deterministic policy of a TRPO checkpoint trained in `definition`'s task."""
-    import tasks  # pylint: disable=g-import-not-at-top
-    import functools  # pylint: disable=g-import-not-at-top
     agent = trpo_agent.TRPO.from_checkpoint(path, functools.partial(tasks.load, definition.name),
                                             num_workers=0)
     try:

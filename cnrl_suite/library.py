@@ -1,6 +1,7 @@
 """The paper's two concept networks, ready-made: `flat` (one selector over five children) and
 `multilevel` (a selector over Staging-1, Grasp, Staging-2 and Stack, Grasp over Orient and Lift)."""
 
+from dm_env import specs
 import numpy as np
 
 from cnrl_suite import classical
@@ -132,7 +133,6 @@ def selector_state() -> transforms.Transformation:
     def transform(world, context):
         features = _FULL.features(world, context)
         return np.concatenate([features[n] for n in names])
-    from dm_env import specs  # pylint: disable=g-import-not-at-top
     return transforms.Transformation('selector_features', transform, transforms.WORLD_STATE_SPEC,
                                      specs.Array((size,), np.float64, 'selector_features'))
 

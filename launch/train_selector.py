@@ -115,7 +115,6 @@ def main(argv=None):
         rate, mean_return, steps = evaluate(args.network, args.concepts, args.eval_invalid_child, policy,
                                             args.seed + _EVAL_SEED_OFFSET + progress['episodes'],
                                             args.eval_episodes)
-        progress['agent_seconds'] += 0.0  # Evaluation's acting is counted in the environment's time.
         progress['eval_env_steps'] += steps
         progress['evaluations'].append(dict(
             episodes=progress['episodes'], env_steps=progress['env_steps'],

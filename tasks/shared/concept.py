@@ -45,9 +45,6 @@ _JOINT_LIMITS = np.concatenate([constants.ARM_VELOCITY_LIMITS,
 _JOINT_NAMES = tuple(f'joint_{i}' for i in range(1, 7)) + ('finger_1', 'finger_2', 'finger_3')
 
 
-_CONTROLLED_INDEX = {}  # controlled_joints tuple -> index array, built once per tuple.
-
-
 def joint_sin_cos(joint_pos: np.ndarray) -> np.ndarray:
     """Sines then cosines of joint angles: continuous across the unlimited joints' wrap."""
     return np.concatenate([np.sin(joint_pos), np.cos(joint_pos)])
@@ -71,6 +68,7 @@ class ConceptDefinition(abc.ABC):
 
     def __init__(self, config):
         self.config = config
+        self._controlled_index = np.array(self.controlled_joints, dtype=np.int64)
 
     @property
     def step_limit(self) -> int:
@@ -89,9 +87,6 @@ class ConceptDefinition(abc.ABC):
         velocities[self._controlled_index] = action
         return velocities
 
-    @property
-    def _controlled_index(self):
-        return _CONTROLLED_INDEX.setdefault(self.controlled_joints, np.array(self.controlled_joints))
 
     @abc.abstractmethod
     def hard_coded_velocities(self) -> np.ndarray:
