@@ -143,6 +143,8 @@ class HierarchicalLoop:
         if self._episode_over or not self._stack:
             return None
         top = self._stack[-1]
+        if top.outside_region:
+            return None  # Chosen outside its region (no-op variant): it answers with a no-op step.
         return top if top.node.is_selector and top.child is None else None
 
     def legal_actions(self, activation: Activation) -> np.ndarray:

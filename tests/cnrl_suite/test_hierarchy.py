@@ -141,6 +141,19 @@ def test_noop_variant_lets_invalid_children_be_chosen_for_one_step():
     assert loop.pending_selector() is root
 
 
+def test_noop_variant_applies_to_a_nested_selector_too():
+    loop = _loop(invalid_child='noop')
+    loop.reset()
+    loop.decide(1)  # Grasp, whose children cannot start while the hand is far from the prism.
+    assert loop.pending_selector() is None  # It does not choose: it answers with a no-op step.
+    loop.advance(max_steps=1)
+    record = loop.trace[-1]
+    assert record.path == ('grasp_and_stack', 'grasp')
+    np.testing.assert_array_equal(record.action, np.zeros(9))
+    assert [(t.concept, t.reason) for t in record.terminations] == [
+        ('grasp', Outcome.CHOSEN_OUTSIDE_REGION)]
+
+
 def test_scripted_two_level_network_solves_the_task():
     """Issue: the two-level network with a fixed rule must solve at least 90% of randomized episodes."""
     loop = _loop(seed=0)
