@@ -72,14 +72,24 @@ def load_trpo_policy(path: str, definition) -> TRPOConceptPolicy:
     return TRPOConceptPolicy(actor, size, definition.action_spec())
 
 
-def learned_control_concepts(weights_dir: str = WEIGHTS_DIR):
-    """Orient, Lift and Stack with the TRPO weights shipped in `assets/weights/`."""
+def learned_control_concepts(weights_dir: str = WEIGHTS_DIR, fallback=None):
+    """Orient, Lift and Stack with the TRPO weights shipped in `assets/weights/`.
+
+    Args:
+      weights_dir: where `<concept>.npz` checkpoints are.
+      fallback: optional {name: ControlConcept} used where no weights are shipped (the `mixed` source);
+        without it a missing checkpoint is an error that says how to train one.
+    """
     out = []
     for definition in (orient.OrientConcept(), lift.LiftConcept(), stack.StackConcept()):
         path = os.path.join(weights_dir, f'{definition.name}.npz')
-        if not os.path.exists(path):
+        if os.path.exists(path):
+            out.append(concepts.ControlConcept(definition, load_trpo_policy(path, definition), kind='learned'))
+        elif fallback is not None:
+            out.append(fallback[definition.name])
+        else:
             raise FileNotFoundError(
                 f'no trained weights for concept {definition.name!r} at {path}; train them with '
-                f'`python -m launch.train_concept --concept {definition.name}` or use --concepts scripted')
-        out.append(concepts.ControlConcept(definition, load_trpo_policy(path, definition), kind='learned'))
+                f'`python -m launch.train_concept --concept {definition.name}`, or use --concepts '
+                f'scripted, or --concepts mixed (learned where shipped, scripted elsewhere)')
     return out

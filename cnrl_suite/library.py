@@ -15,7 +15,7 @@ from tasks import orient
 from tasks import stack
 
 NETWORKS = ('flat', 'multilevel')
-CONCEPT_SOURCES = ('scripted', 'learned')
+CONCEPT_SOURCES = ('scripted', 'learned', 'mixed')
 ROOT = 'grasp_and_stack'
 FLAT_CHILDREN = ('staging_1', 'orient', 'lift', 'staging_2', 'stack')
 MULTILEVEL_CHILDREN = ('staging_1', 'grasp', 'staging_2', 'stack')
@@ -54,9 +54,10 @@ def scripted_control_concepts():
 def control_concepts(source: str):
     if source == 'scripted':
         return scripted_control_concepts()
-    if source == 'learned':
+    if source in ('learned', 'mixed'):
         from cnrl_suite import learned  # pylint: disable=g-import-not-at-top
-        return learned.learned_control_concepts()
+        fallback = {c.name: c for c in scripted_control_concepts()} if source == 'mixed' else None
+        return learned.learned_control_concepts(fallback=fallback)
     raise ValueError(f'unknown concept source {source!r}; valid sources are {", ".join(CONCEPT_SOURCES)}')
 
 

@@ -34,7 +34,7 @@ def _default_concepts():
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--out', default='outputs')
-    parser.add_argument('--concepts', choices=('scripted', 'learned'), default=None)
+    parser.add_argument('--concepts', choices=('scripted', 'learned', 'mixed'), default=None)
     parser.add_argument('--max-env-steps', type=int, default=22_000)
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--bench-steps', type=int, default=3000)
