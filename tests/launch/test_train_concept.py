@@ -43,3 +43,15 @@ def test_corrupt_checkpoint_is_a_clear_error(tmp_path):
                   '--no-progress', check=False)
     assert result.returncode != 0
     assert 'trpo.npz' in result.stderr and 'CheckpointError' in result.stderr
+
+
+def test_evaluate_concept_reports_the_shipped_stack(tmp_path):
+    out = tmp_path / 'stack_eval.json'
+    result = subprocess.run([sys.executable, '-m', 'launch.evaluate_concept', '--concept', 'stack',
+                             '--checkpoint', 'assets/weights/stack.npz', '--episodes', '3', '--seed', '5',
+                             '--json', str(out)], cwd=_REPO, check=True, capture_output=True, text=True,
+                            timeout=600)
+    assert 'of 3 episodes succeeded' in result.stdout
+    summary = json.loads(out.read_text())
+    assert summary['trained_steps'] == 1000448
+    assert sum(summary['outcomes'].values()) == 3
