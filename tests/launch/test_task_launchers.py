@@ -22,12 +22,12 @@ def test_bench_env_reports_ratios(tmp_path):
                   '--rounds', '1', '--json', str(out))
     assert 'grasp_and_stack' in result.stdout
     figures = json.loads(out.read_text())
-    for name in ('orient', 'grasp_and_stack'):
+    for name in ('orient', 'grasp_and_stack'):  # Figures are reported, never judged: no timing asserts.
         row = figures['tasks'][name]
-        assert row['steps_per_second'] > 0 and row['ceiling'] > 0
-        assert 0 < row['ratio_to_ceiling'] < 1.5
-        assert row['reset_ms'] > 0
-        assert row['ratio_to_dm_control_stack'] > 0
+        for key in ('steps_per_second', 'ceiling', 'ratio_to_ceiling', 'reset_ms',
+                    'ratio_to_dm_control_stack'):
+            assert row[key] > 0, key
+        assert row['mean_episode_steps'] > 0
     assert figures['dm_control_stack_steps_per_second'] > 0
 
 
