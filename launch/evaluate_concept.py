@@ -18,7 +18,7 @@ import tasks
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--concept', choices=train_concept.CONCEPTS, required=True)
+    parser.add_argument('--concept', choices=train_concept.TRAINABLE, required=True)
     parser.add_argument('--checkpoint', required=True)
     parser.add_argument('--episodes', type=int, default=100)
     parser.add_argument('--seed', type=int, default=0)

@@ -2,6 +2,9 @@
 
   python -m launch.train_concept --concept lift --steps 1000000 --seed 0 --out runs/lift-0
 
+`--concept grasp_and_stack` trains one monolithic TRPO policy on the full task instead: the baseline
+that a concept network is compared with.
+
 Rollouts run in `--workers` local processes (one per core by default; the paper used 16). Every
 `--eval-every` updates the deterministic policy is evaluated on `--eval-episodes` episodes of a
 separately seeded environment and the run is checkpointed (`trpo.npz`, and `best.npz` whenever the
@@ -27,6 +30,7 @@ import tasks
 from tasks.shared import concept as concept_module
 
 CONCEPTS = ('orient', 'lift', 'stack')
+TRAINABLE = CONCEPTS + ('grasp_and_stack',)  # The full task: the monolithic baseline.
 _EVAL_SEED_OFFSET = 100_000
 
 
@@ -50,7 +54,7 @@ def evaluate_policy(actor, concept, seed, episodes):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--concept', choices=CONCEPTS, required=True)
+    parser.add_argument('--concept', choices=TRAINABLE, required=True)
     parser.add_argument('--steps', type=int, required=True, help='environment steps to train for')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--out', required=True)
