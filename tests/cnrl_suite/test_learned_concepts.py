@@ -1,27 +1,40 @@
-"""The shipped Stack weights: they load as a concept, solve Stack's own task, and run in a network."""
+"""Shipped weights: they load as concepts, solve their own tasks, and run in a network."""
+
+import os
 
 import numpy as np
+import pytest
 
 from cnrl_suite import hierarchy
 from cnrl_suite import learned
 from cnrl_suite import library
 from launch import train_concept
+from tasks import orient
 from tasks import stack
 
 
-def test_shipped_stack_policy_solves_its_task():
-    policy = learned.load_trpo_policy(f'{learned.WEIGHTS_DIR}/stack.npz', stack.StackConcept())
-    rate, _, outcomes = train_concept.evaluate_policy(policy._actor, 'stack', seed=123, episodes=10)
-    assert rate >= 0.9, outcomes  # 100 of 100 in assets/weights/stack.json's evaluation.
+@pytest.mark.parametrize('definition', [stack.StackConcept(), orient.OrientConcept()],
+                         ids=lambda d: d.name)
+def test_shipped_policy_solves_its_task(definition):
+    policy = learned.load_trpo_policy(f'{learned.WEIGHTS_DIR}/{definition.name}.npz', definition)
+    rate, _, outcomes = train_concept.evaluate_policy(policy._actor, definition.name, seed=123,
+                                                      episodes=10)
+    assert rate >= 0.9, outcomes  # 100 of 100 in assets/weights/<name>.json's evaluation.
 
 
-def test_mixed_network_uses_learned_stack_without_glue():
+def test_mixed_network_uses_shipped_weights_without_glue():
     network = library.build('multilevel', 'mixed')
+    for name in ('orient', 'lift', 'stack'):
+        shipped = os.path.exists(os.path.join(learned.WEIGHTS_DIR, f'{name}.npz'))
+        assert network[name].kind == ('learned' if shipped else 'scripted'), name
     assert network['stack'].kind == 'learned'
-    assert network['orient'].kind == 'scripted'
     loop = hierarchy.HierarchicalLoop(network, seed=0)
-    loop.run_episode()
-    stack_steps = [r for r in loop.trace if r.path[-1] == 'stack']
+    stack_steps = []
+    for _ in range(5):  # Until an episode gets as far as Stack.
+        loop.run_episode()
+        stack_steps = [r for r in loop.trace if r.path[-1] == 'stack']
+        if stack_steps:
+            break
     assert stack_steps, 'the learned Stack never ran'
     # The TRPO actor clips in float32, within the environment's own 1e-6 bound tolerance.
     limit = stack.StackConcept().action_spec().maximum + 1e-6
