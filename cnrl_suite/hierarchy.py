@@ -28,7 +28,6 @@ class Activation:
     """One running concept: its node, what it remembers, and, for a selector, its current decision."""
     node: object
     context: dict
-    start_step: int
     steps: int = 0
     child: Optional[int] = None  # Selectors: index of the running child.
     outside_region: bool = False  # Chosen outside its validity region (the no-op variant).
@@ -104,7 +103,6 @@ class HierarchicalLoop:
         self.trace: List[StepRecord] = []
         self.decision_log: List[Decision] = []
         self._episode_over = True
-        self._ended = []  # Names of activations that ended during the latest advance.
         self.last_terminations: List[Termination] = []  # Every end during the latest advance.
 
     # Episode control.
@@ -114,7 +112,7 @@ class HierarchicalLoop:
         self._start_time = float(self.environment.physics.data.time)  # Resets settle for a few ms.
         self.world = world_module.world_state_from_observation(self._timestep.observation)
         root = self.network[self.network.root]
-        self._stack = [Activation(root, root.begin(self.world), start_step=0)]
+        self._stack = [Activation(root, root.begin(self.world))]
         self.trace, self.decision_log = [], []
         self._episode_step = 0
         self._episode_return = 0.0
@@ -190,8 +188,7 @@ class HierarchicalLoop:
             self.decision_log.append(decision)
         self._write(kind='decision', decision=decision, path=self.active_path)
         outside = node.invalid_child == 'noop' and not self.can_start(child)
-        self._stack.append(Activation(child, child.begin(self.world), start_step=self._episode_step,
-                                      outside_region=outside))
+        self._stack.append(Activation(child, child.begin(self.world), outside_region=outside))
         self._count_activation(child.name)
 
     def advance(self, stop_at: Optional[str] = None, max_steps: Optional[int] = None) -> str:
@@ -201,7 +198,6 @@ class HierarchicalLoop:
         waits for a decision, 'ended' when an activation of `stop_at` has just ended, 'episode_end', or
         'paused' after `max_steps` environment steps.
         """
-        self._ended = []
         self.last_terminations = []
         steps = 0
         while True:
@@ -214,7 +210,7 @@ class HierarchicalLoop:
                 legal = self.legal_actions(top)
                 if not legal.any():
                     self._end_activations(len(self._stack) - 1, Outcome.NO_VALID_CHILD)
-                    if stop_at in self._ended:
+                    if self._ended(stop_at):
                         return 'ended'
                     continue
                 if top.node.name == stop_at:
@@ -224,8 +220,12 @@ class HierarchicalLoop:
                 continue
             self._env_step()
             steps += 1
-            if stop_at in self._ended:
+            if self._ended(stop_at):
                 return 'ended'
+
+    def _ended(self, name: Optional[str]) -> bool:
+        """Whether an activation of `name` ended during the latest advance."""
+        return any(t.concept == name for t in self.last_terminations)
 
     def run_episode(self) -> EpisodeSummary:
         """Resets and runs one whole episode with every selector's own policy."""
@@ -272,7 +272,6 @@ class HierarchicalLoop:
             root = self._stack[0]
             terminations.append(Termination(self._episode_step, root.node.name, self._outcome, root.steps))
             self.last_terminations.append(terminations[-1])
-            self._ended.append(root.node.name)
         sim_time = float(self.environment.physics.data.time) - self._start_time
         record = StepRecord(self._episode_step, sim_time, path, action, rewards, terminations)
         if self.keep_trace:
@@ -314,7 +313,6 @@ class HierarchicalLoop:
                     self.world, activation.context):
                 own = Outcome.SUCCESS
             ended.append(Termination(self._episode_step, activation.node.name, own, activation.steps))
-            self._ended.append(activation.node.name)
         self.last_terminations.extend(ended)
         del self._stack[depth:]
         if self._stack:
