@@ -95,6 +95,13 @@ def write_atomically(path: str, write) -> None:
         pass  # Some filesystems refuse fsync on directories.
 
 
+def check_extras_match(path: str, extra: Mapping[str, Any], expected: Mapping[str, Any]) -> None:
+    """Raises CheckpointError unless each `expected` value equals the checkpoint's stored extra."""
+    for name, value in expected.items():
+        if extra.get(name) != value:
+            raise CheckpointError(path, f'{name} is {extra.get(name)!r}, this agent has {value!r}')
+
+
 def load(path: str, *, agent: str, config_cls: Optional[type] = None) -> Checkpoint:
     """Reads and validates a checkpoint written by `save`.
 

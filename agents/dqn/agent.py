@@ -200,11 +200,8 @@ class DQN(core.Actor, core.VariableSource, core.Saveable):
         checkpoint = checkpointing.load(path, agent=AGENT_KIND,
                                         config_cls=dqn_config.DQNConfig)
         extra = checkpoint.extra
-        for name in ('feature_size', 'num_actions'):
-            if extra.get(name) != getattr(self, name):
-                raise checkpointing.CheckpointError(
-                    path, f'{name} is {extra.get(name)!r}, this agent has '
-                    f'{getattr(self, name)!r}')
+        checkpointing.check_extras_match(
+            path, extra, {'feature_size': self.feature_size, 'num_actions': self.num_actions})
         state = checkpointing.unflatten_like(path, 'state', self.learner.state,
                                              checkpoint.arrays)
         if extra.get('has_replay'):

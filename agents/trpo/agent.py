@@ -204,11 +204,8 @@ class TRPO(core.VariableSource, core.Saveable):
         checkpoint = checkpointing.load(path, agent=AGENT_KIND,
                                         config_cls=trpo_config.TRPOConfig)
         extra = checkpoint.extra
-        for name in ('observation_size', 'action_size'):
-            if extra.get(name) != getattr(self, name):
-                raise checkpointing.CheckpointError(
-                    path, f'{name} is {extra.get(name)!r}, this agent has '
-                    f'{getattr(self, name)!r}')
+        checkpointing.check_extras_match(
+            path, extra, {'observation_size': self.observation_size, 'action_size': self.action_size})
         stored = checkpointing.config_from_dict(trpo_config.TRPOConfig, checkpoint.config)
         if stored.hidden_sizes != self.config.hidden_sizes:
             raise checkpointing.CheckpointError(
