@@ -1,5 +1,7 @@
 """What every launcher shares: output folders, resumable progress, CSV metrics and curves."""
 
+import argparse
+import ast
 import csv
 import io
 import json
@@ -10,6 +12,20 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # pylint: disable=g-import-not-at-top
 
 from agents import checkpointing  # pylint: disable=g-import-not-at-top
+
+
+def parse_overrides(pairs) -> dict:
+    """`['alpha_h=1.0', 'cylinder_radius=0.03']` as config overrides; values are Python literals."""
+    overrides = {}
+    for pair in pairs or ():
+        key, sep, text = pair.partition('=')
+        if not sep or not key:
+            raise argparse.ArgumentTypeError(f'--set takes KEY=VALUE, got {pair!r}')
+        try:
+            overrides[key] = ast.literal_eval(text)
+        except (ValueError, SyntaxError) as e:
+            raise argparse.ArgumentTypeError(f'--set {key}: {text!r} is not a Python literal') from e
+    return overrides
 
 
 def write_json_atomically(path: str, payload) -> None:

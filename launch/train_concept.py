@@ -11,6 +11,9 @@ separately seeded environment and the run is checkpointed (`trpo.npz`, and `best
 evaluation success rate improves: TRPO with clipped actions can drift after it has learned). A killed run
 started again with the same OUT resumes from its last checkpoint (worker episodes restart). Outputs in
 OUT: `metrics.csv` (one row per update), `evaluations.csv`, `learning_curve.png`, `result.json`.
+
+`--set KEY=VALUE` (repeatable) changes a field of the task's config, e.g. `--set alpha_h=1.0` for Lift's
+linear height shaping; without it the task is the paper's. The changes are part of the run's settings.
 """
 
 import argparse
@@ -34,9 +37,9 @@ TRAINABLE = CONCEPTS + ('grasp_and_stack',)  # The full task: the monolithic bas
 _EVAL_SEED_OFFSET = 100_000
 
 
-def evaluate_policy(actor, concept, seed, episodes):
+def evaluate_policy(actor, concept, seed, episodes, overrides=None):
     """(success rate, mean return, outcome counts) of `actor` without exploration."""
-    environment = tasks.load(concept, seed=seed)
+    environment = tasks.load(concept, seed=seed, **(overrides or {}))
     successes, returns, outcomes = 0, [], {}
     for _ in range(episodes):
         timestep = environment.reset()
@@ -63,16 +66,25 @@ def main(argv=None):
     parser.add_argument('--eval-episodes', type=int, default=20)
     parser.add_argument('--target-success', type=float, default=None,
                         help='stop once an evaluation reaches this success rate')
+    parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
+                        help='override a field of the task config (repeatable)')
     parser.add_argument('--no-progress', action='store_true')
     args = parser.parse_args(argv)
     if args.steps <= 0:
         parser.error('--steps must be positive')
+    try:
+        overrides = common.parse_overrides(args.set)
+        tasks.make_config(args.concept, **overrides)
+    except (argparse.ArgumentTypeError, ValueError, TypeError) as e:
+        parser.error(str(e))
     os.makedirs(args.out, exist_ok=True)
     checkpoint = os.path.join(args.out, 'trpo.npz')
     best = os.path.join(args.out, 'best.npz')
     progress_path = os.path.join(args.out, 'progress.json')
     settings = dict(concept=args.concept, seed=args.seed)
-    factory = functools.partial(tasks.load, args.concept)
+    if overrides:  # Absent for the paper's task, so that runs from before --set existed still resume.
+        settings['overrides'] = overrides
+    factory = functools.partial(tasks.load, args.concept, **overrides)
     config = trpo_config.TRPOConfig()
     progress = dict(settings=settings, updates=[], evaluations=[], wall_seconds=0.0, best_success=-1.0)
     try:
@@ -89,7 +101,7 @@ def main(argv=None):
     def evaluate_and_save():
         rate, mean_return, outcomes = evaluate_policy(
             agent.actor(deterministic=True), args.concept,
-            args.seed + _EVAL_SEED_OFFSET + agent.num_updates, args.eval_episodes)
+            args.seed + _EVAL_SEED_OFFSET + agent.num_updates, args.eval_episodes, overrides)
         progress['evaluations'].append(dict(updates=agent.num_updates, env_steps=agent.num_steps,
                                             success_rate=rate, mean_return=mean_return,
                                             outcomes=str(outcomes)))

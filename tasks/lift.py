@@ -8,6 +8,7 @@ opposed fingers 1 and 3; finger 2 gets no command, joints 4-6 hold still).
 import collections
 import dataclasses
 
+from dm_control import composer
 import numpy as np
 
 from tasks import orient
@@ -17,6 +18,7 @@ from tasks.shared import geometry
 from tasks.shared import initializers
 
 THUMB, FINGER_2, FINGER_3 = 6, 7, 8  # Indices of the fingers among the nine joints.
+_START_TRIES = 20
 
 
 @dataclasses.dataclass(frozen=True)
@@ -35,9 +37,13 @@ class LiftConfig:
     lift_height: float = 0.05  # eps_h = h_max: height of the prism's centre above its rest, in metres.
     cylinder_radius: float = 0.02  # Paper: a tight virtual cylinder about the start; radius a choice.
     hand_distance_max: float = 0.1  # Pinch point to prism centre beyond which the episode ends. Choice.
-    # Start: inside Orient's success set (its tolerances are 1 cm and 10 degrees).
-    start_position_range: float = 0.004  # +- metres per axis about Orient's goal.
-    start_yaw_range: float = np.radians(5.0)  # +- rad about the aligned yaw.
+    # Start: anywhere in Orient's success set, moving, as a learned Orient leaves it (measured: pinch
+    # point up to 1 cm from the goal, finger line up to 10 degrees off, hand tilted up to 10 degrees,
+    # arm joint speeds of 0.4-1.6 rad/s).
+    start_radius: float = 0.01  # Pinch point within this ball about Orient's goal (Orient's eps_d), m.
+    start_yaw_range: float = np.radians(10.0)  # +- rad about the aligned yaw (Orient's eps_theta).
+    start_tilt: float = np.radians(10.0)  # Largest tilt of the hand from pointing down, rad.
+    start_joint_speed: float = 0.3  # Std of the arm joints' start velocities, rad/s.
 
     def __post_init__(self):
         concept.check_bonus('bonus', self.bonus, self.w_p + self.w_h, self.step_limit)
@@ -110,17 +116,27 @@ class LiftConcept(concept.ConceptDefinition):
 
 
 def start_state(config: LiftConfig):
-    """Orient's success set: the open hand aligned with the prism, pinch point at Orient's goal."""
+    """Orient's success set: the open hand aligned with the prism, pinch point near Orient's goal."""
     definition = LiftConcept(config)
-    pre_grasp_height = orient.OrientConfig().pre_grasp_height
+    orient_definition = orient.OrientConcept()
+    pre_grasp_height = orient_definition.config.pre_grasp_height
 
     def initialize(physics, world, poser, random_state):
         prism, cube = initializers.sample_prop_poses(random_state)
         initializers.place_props_on_table(physics, world, prism, cube)
-        target = (np.array([prism[0], prism[1], constants.PRISM_HALF_SIZE[2] + pre_grasp_height])
-                  + random_state.uniform(-1, 1, 3) * config.start_position_range)
-        yaw = prism[2] + random_state.uniform(-1, 1) * config.start_yaw_range
-        initializers.place_hand(physics, world, poser, random_state, target, yaw,
-                                constants.FINGERS_OPEN_QPOS, definition.hard_coded_velocities())
+        goal = np.array([prism[0], prism[1], constants.PRISM_HALF_SIZE[2] + pre_grasp_height])
+        for _ in range(_START_TRIES):  # Yaw and tilt add up: redraw the hand until Orient would succeed.
+            yaw = prism[2] + random_state.uniform(-1, 1) * config.start_yaw_range
+            pinch_quat = initializers.tilted(initializers.pinch_down_quat(yaw), random_state,
+                                             config.start_tilt)
+            initializers.place_hand(physics, world, poser, random_state,
+                                    goal + initializers.uniform_in_ball(random_state, config.start_radius),
+                                    yaw, constants.FINGERS_OPEN_QPOS, definition.hard_coded_velocities(),
+                                    pinch_quat=pinch_quat, joint_speed=config.start_joint_speed)
+            if orient_definition.succeeded(world.snapshot(physics), {}):
+                return
+            initializers.place_props_on_table(physics, world, prism, cube)  # Undo any nudge.
+        raise composer.EpisodeInitializationError(
+            f'no start in Orient\'s success set after {_START_TRIES} draws')
 
     return initialize

@@ -31,6 +31,17 @@ def pinch_down_quat(yaw: float) -> np.ndarray:
     return quat
 
 
+def tilted(quat: np.ndarray, random_state, max_angle: float) -> np.ndarray:
+    """`quat` tilted by up to `max_angle` radians (uniform) about a random horizontal world axis."""
+    heading = random_state.uniform(0, 2 * math.pi)
+    tilt = np.empty(4)
+    mujoco.mju_axisAngle2Quat(tilt, np.array([math.cos(heading), math.sin(heading), 0.]),
+                              random_state.uniform(0, max_angle))
+    result = np.empty(4)
+    mujoco.mju_mulQuat(result, tilt, quat)
+    return result
+
+
 class ArmPoser:
     """Solves arm poses with dm_control's IK on a scratch copy of the physics.
 
@@ -123,19 +134,20 @@ def set_arm(physics, world, arm_qpos, finger_qpos, random_state, noise=True):
 
 
 def place_hand(physics, world, poser, random_state, pinch_pos, yaw, finger_qpos, hold_velocities,
-               joint_noise=False):
-    """Puts the hand by IK at `pinch_pos` pointing down at `yaw`, lets the start settle with
-    `hold_velocities` commanded, then adds the paper's random initial joint velocities."""
-    arm_qpos = poser.solve(physics, pinch_pos, pinch_down_quat(yaw))
+               joint_noise=False, pinch_quat=None, joint_speed=constants.JOINT_VELOCITY_NOISE):
+    """Puts the hand by IK at `pinch_pos` pointing down at `yaw` (or oriented `pinch_quat`), lets the
+    start settle with `hold_velocities` commanded, then gives the arm joints random velocities."""
+    pinch_quat = pinch_down_quat(yaw) if pinch_quat is None else pinch_quat
+    arm_qpos = poser.solve(physics, pinch_pos, pinch_quat)
     set_arm(physics, world, arm_qpos, finger_qpos, random_state, noise=joint_noise)
     settle(physics, world, hold_velocities, num_steps=SETTLE_STEPS)
-    add_joint_velocity_noise(physics, world, random_state)
+    add_joint_velocity_noise(physics, world, random_state, joint_speed)
 
 
-def add_joint_velocity_noise(physics, world, random_state):
-    """The paper's small random initial angular velocities of the arm joints."""
+def add_joint_velocity_noise(physics, world, random_state, std=constants.JOINT_VELOCITY_NOISE):
+    """Random initial angular velocities of the arm joints: by default the paper's small ones."""
     arm = world.indices['qvel'][:constants.NUM_ARM_JOINTS]
-    physics.data.qvel[arm] = random_state.normal(0, constants.JOINT_VELOCITY_NOISE, len(arm))
+    physics.data.qvel[arm] = random_state.normal(0, std, len(arm))
 
 
 def settle(physics, world, joint_velocities, num_steps: int, pinned=None):

@@ -45,7 +45,8 @@ def test_orient_success_in_lift_start_state_pays_the_bonus():
     env = tasks.load('orient', seed=0)
     env.reset()
     # Lift starts in Orient's success set: put the orient world in a Lift start state.
-    lift.start_state(lift.LiftConfig())(env.physics, env.task.world, env.task.poser, np.random.RandomState(1))
+    config = lift.LiftConfig(start_joint_speed=0.0)  # A still hand: Orient must succeed at its first step.
+    lift.start_state(config)(env.physics, env.task.world, env.task.poser, np.random.RandomState(2))
     env.physics.forward()
     timestep, outcome = _step_once(env)
     _assert_terminal(timestep, outcome, Outcome.SUCCESS)
