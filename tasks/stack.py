@@ -11,7 +11,6 @@ import dataclasses
 import mujoco
 import numpy as np
 
-from tasks import orient
 from tasks.shared import concept
 from tasks.shared import constants
 from tasks.shared import geometry
@@ -39,6 +38,15 @@ class StackConfig:
     start_height: float = 0.05  # In metres. Choice.
     start_range: float = 0.02  # Radius of that working area, in metres (Staging-2's tolerance). Choice.
     start_yaw_range: float = 0.5  # Prism yaw about the cube's, +-rad. Choice.
+    # The prism in the hand as Lift leaves it (measured in the two-level network: finger 2 open, the
+    # prism's centre 0-2.5 cm below the pinch point, turned 8-30 degrees about the finger line).
+    start_joint_speed: float = 0.3  # Std of the arm joints' start velocities (Staging-2 hands over at
+    # 0.5-1.3 rad/s), rad/s.
+    num_grasps: int = 4  # Grasps formed at the first reset, pinch points spread over grasp_heights.
+    grasp_heights: tuple = (0.0, 0.015)  # Pinch point above the prism's centre when closing, metres.
+    grasp_slide_range: float = 0.006  # Prism slid along its long axis in the grip, +-metres.
+    grasp_drop_range: float = 0.012  # Prism slid away from the palm in the grip, up to metres.
+    grasp_pivot_range: float = np.radians(30.0)  # Prism turned about the finger line, +-rad.
 
     def __post_init__(self):
         geometry.axis_indices(self.grasp_axes)
@@ -115,69 +123,109 @@ class StackConcept(concept.ConceptDefinition):
         return 0.0, self.config.bonus
 
 
-_CLOSE_COMMAND = 1.0  # Finger velocity command while forming the reference grasp, in rad/s.
+_CLOSE_COMMAND = 1.0  # Finger velocity command while forming a reference grasp, in rad/s.
 _CLOSE_STEPS = 320  # Physics steps for the fingers to close on the prism from fully open (1.6 s).
 _HOLD_STEPS = 20  # Physics steps at the holding command before the grasp is recorded.
+_RAISE_WAYPOINTS = 10  # The closed hand is raised this many IK waypoints, so that the prism hangs,
+_RAISE_WAYPOINT_STEPS = 10  # each this many physics steps apart,
+_RAISE_SPEED = 0.1  # at this speed, in m/s (5 cm in all).
 
 
-class ReferenceGrasp:
-    """A grasp of the prism formed once in simulation, then reused to start every Stack episode.
+class ReferenceGrasps:
+    """Grasps of the prism formed once in simulation, then reused to start every Stack episode.
 
     Forming a grasp takes about 2 s of simulated closing; a reset cannot afford that. So the first reset
-    closes the hand on a prism resting on the table, pinch point 1.5 cm above its centre, and records
-    the finger angles and the prism's pose in the pinch frame. Later resets place hand, fingers and prism
-    in that same relative configuration, contacts included, wherever the episode wants the prism held.
+    forms `heights` grasps as Lift leaves them: the open hand over a prism resting on the table, the
+    pinch point `height` above its centre, closes the opposed fingers (finger 2 gets no command, as in
+    Lift) and raises the prism so that it hangs in the grip. Each grasp records the finger angles and the
+    prism's pose in the pinch frame. A reset picks one, slides the prism between the fingertips along
+    its long axis by up to `slide_range` and away from the palm by up to `drop_range` (held nearer its
+    top edge), and turns it about the finger line by up to `pivot_range` (a two-finger pinch holds the
+    faces anywhere and lets the prism swing there), then places hand, fingers and prism in that relative
+    configuration wherever the episode wants the prism held.
     """
 
-    def __init__(self):
-        self.finger_qpos = None
-        self.prism_pos_in_pinch = None
-        self.prism_quat_in_pinch = None
+    def __init__(self, heights=(0.015,), pivot_range: float = 0.0, slide_range: float = 0.0,
+                 drop_range: float = 0.0):
+        self.heights = tuple(heights)
+        self.pivot_range = pivot_range
+        self.slide_range = slide_range
+        self.drop_range = drop_range
+        self.grasps = []  # (finger qpos, prism position in the pinch frame, prism quat in it).
 
     def ensure(self, physics, world, poser, random_state, grip_command):
-        if self.finger_qpos is not None:
-            return
-        pre_grasp_height = orient.OrientConfig().pre_grasp_height
+        if not self.grasps:
+            self.grasps = [self._form(physics, world, poser, random_state, height, grip_command)
+                           for height in self.heights]
+
+    def _form(self, physics, world, poser, random_state, height, grip_command):
         prism_centre = np.array([*constants.PRISM_NOMINAL_XY, constants.PRISM_HALF_SIZE[2]])
         initializers.place_props_on_table(physics, world, [*constants.PRISM_NOMINAL_XY, 0.],
                                           [*constants.CUBE_NOMINAL_XY, 0.])
-        arm_qpos = poser.solve(physics, prism_centre + [0., 0., pre_grasp_height],
-                               initializers.pinch_down_quat(0.))
+        pinch_quat = initializers.pinch_down_quat(0.)
+        arm_qpos = poser.solve(physics, prism_centre + [0., 0., height], pinch_quat)
         initializers.set_arm(physics, world, arm_qpos, constants.FINGERS_OPEN_QPOS, random_state,
                              noise=False)
         grip = np.zeros(constants.NUM_JOINTS)
-        grip[constants.NUM_ARM_JOINTS:] = _CLOSE_COMMAND
+        grip[[constants.NUM_ARM_JOINTS, constants.NUM_ARM_JOINTS + 2]] = _CLOSE_COMMAND  # Fingers 1, 3.
         initializers.settle(physics, world, grip, num_steps=_CLOSE_STEPS)
         grip[constants.NUM_ARM_JOINTS:] = grip_command
         initializers.settle(physics, world, grip, num_steps=_HOLD_STEPS)
+        start = world.snapshot(physics).pinch_pos
+        arm = world.indices['qpos'][:constants.NUM_ARM_JOINTS]
+        waypoint_seconds = _RAISE_WAYPOINT_STEPS * physics.model.opt.timestep
+        for waypoint in range(1, _RAISE_WAYPOINTS + 1):  # Raise the hand straight up, servoing by IK.
+            target = start + [0., 0., _RAISE_SPEED * waypoint_seconds * waypoint]
+            target_qpos = poser.solve(physics, target, pinch_quat, start_qpos=physics.data.qpos[arm],
+                                      require_success=False)
+            grip[:constants.NUM_ARM_JOINTS] = (target_qpos - physics.data.qpos[arm]) / waypoint_seconds
+            initializers.settle(physics, world, grip, num_steps=_RAISE_WAYPOINT_STEPS)
         state = world.snapshot(physics)
-        if not state.contacts[world_module.CONTACT_PRISM_HAND]:
-            raise RuntimeError('the reference grasp did not close on the prism')
+        if not (state.contacts[world_module.CONTACT_PRISM_HAND]
+                and state.prism_pos[2] > constants.PRISM_HALF_SIZE[2] + 0.01):
+            raise RuntimeError(f'the reference grasp {height} m above the prism did not lift it')
         pinch_rotation = state.pinch_xmat.reshape(3, 3)
-        self.finger_qpos = state.joint_pos[constants.NUM_ARM_JOINTS:].copy()
-        self.prism_pos_in_pinch = pinch_rotation.T @ (state.prism_pos - state.pinch_pos)
         pinch_quat = np.empty(4)
         mujoco.mju_mat2Quat(pinch_quat, state.pinch_xmat)
-        self.prism_quat_in_pinch = np.empty(4)
-        mujoco.mju_mulQuat(self.prism_quat_in_pinch, _conjugate(pinch_quat), state.prism_quat)
+        prism_quat_in_pinch = np.empty(4)
+        mujoco.mju_mulQuat(prism_quat_in_pinch, _conjugate(pinch_quat), state.prism_quat)
+        return (state.joint_pos[constants.NUM_ARM_JOINTS:].copy(),
+                pinch_rotation.T @ (state.prism_pos - state.pinch_pos), prism_quat_in_pinch)
 
     def place(self, physics, world, poser, random_state, prism_centre, prism_yaw):
         """Puts the hand around the prism so that the prism's centre is at `prism_centre`, yaw `prism_yaw`."""
+        finger_qpos, prism_pos_in_pinch, prism_quat_in_pinch = self.grasps[
+            random_state.randint(len(self.grasps))]
+        prism_axes = np.empty(9)
+        mujoco.mju_quat2Mat(prism_axes, prism_quat_in_pinch)
+        prism_axes = prism_axes.reshape(3, 3)
+        away_from_palm = prism_axes[:, 2] * np.sign(prism_axes[2, 2])  # The pinch frame's z is away.
+        prism_pos_in_pinch = (prism_pos_in_pinch
+                              + prism_axes[:, 0] * random_state.uniform(-1, 1) * self.slide_range
+                              + away_from_palm * random_state.uniform(0, 1) * self.drop_range)
+        pivot = np.empty(4)  # About the finger line, the pinch frame's x axis.
+        mujoco.mju_axisAngle2Quat(pivot, np.array([1., 0., 0.]),
+                                  random_state.uniform(-1, 1) * self.pivot_range)
+        pivot_rotation = np.empty(9)
+        mujoco.mju_quat2Mat(pivot_rotation, pivot)
+        prism_pos_in_pinch = pivot_rotation.reshape(3, 3) @ prism_pos_in_pinch
+        pivoted = np.empty(4)
+        mujoco.mju_mulQuat(pivoted, pivot, prism_quat_in_pinch)
         pinch_quat = initializers.pinch_down_quat(prism_yaw)
         pinch_rotation = np.empty(9)
         mujoco.mju_quat2Mat(pinch_rotation, pinch_quat)
-        pinch = prism_centre - pinch_rotation.reshape(3, 3) @ self.prism_pos_in_pinch
+        pinch = prism_centre - pinch_rotation.reshape(3, 3) @ prism_pos_in_pinch
         arm_qpos = poser.solve(physics, pinch, pinch_quat)
-        initializers.set_arm(physics, world, arm_qpos, self.finger_qpos, random_state, noise=False)
+        initializers.set_arm(physics, world, arm_qpos, finger_qpos, random_state, noise=False)
         prism_quat = np.empty(4)
-        mujoco.mju_mulQuat(prism_quat, pinch_quat, self.prism_quat_in_pinch)
+        mujoco.mju_mulQuat(prism_quat, pinch_quat, pivoted)
         indices = world.indices
         # The IK residual is below a micrometre, so the prism sits in the fingers as it did when recorded.
         mujoco.mj_kinematics(physics.model.ptr, physics.data.ptr)
         actual_pinch = physics.data.site_xpos[indices['pinch']]
         actual_rotation = physics.data.site_xmat[indices['pinch']].reshape(3, 3)
         initializers.set_free_body(physics, indices['prism_qpos'], indices['prism_qvel'],
-                                   actual_pinch + actual_rotation @ self.prism_pos_in_pinch, prism_quat)
+                                   actual_pinch + actual_rotation @ prism_pos_in_pinch, prism_quat)
 
 
 def _conjugate(quat):
@@ -187,7 +235,8 @@ def _conjugate(quat):
 def start_state(config: StackConfig):
     """Where Staging-2 ends: the prism held in the working area above the cube."""
     definition = StackConcept(config)
-    grasp = ReferenceGrasp()
+    grasp = ReferenceGrasps(np.linspace(*config.grasp_heights, config.num_grasps), config.grasp_pivot_range,
+                            config.grasp_slide_range, config.grasp_drop_range)
 
     def initialize(physics, world, poser, random_state):
         grasp.ensure(physics, world, poser, random_state, config.finger_close_command)
@@ -200,6 +249,6 @@ def start_state(config: StackConfig):
         grasp.place(physics, world, poser, random_state, prism_centre, prism_yaw)
         initializers.settle(physics, world, definition.hard_coded_velocities(),
                             num_steps=initializers.SETTLE_STEPS)
-        initializers.add_joint_velocity_noise(physics, world, random_state)
+        initializers.add_joint_velocity_noise(physics, world, random_state, config.start_joint_speed)
 
     return initialize

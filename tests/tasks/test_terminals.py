@@ -114,7 +114,7 @@ def _stack_the_prism(env):
     world = env.task.world_state
     yaw = 2 * np.arctan2(world.cube_quat[3], world.cube_quat[0])
     centre = world.cube_top_pos + np.array([0., 0., constants.PRISM_HALF_SIZE[2] - 5e-4])
-    grasp = stack.ReferenceGrasp()
+    grasp = stack.ReferenceGrasps()
     random_state = np.random.RandomState(0)
     grasp.ensure(env.physics, env.task.world, env.task.poser, random_state, 0.05)
     helpers.move_cube(env, world.cube_pos)
