@@ -16,6 +16,7 @@ from tasks.shared import concept
 from tasks.shared import constants
 from tasks.shared import geometry
 from tasks.shared import initializers
+from tasks.shared import world as world_module
 
 THUMB, FINGER_2, FINGER_3 = 6, 7, 8  # Indices of the fingers among the nine joints.
 _START_TRIES = 20
@@ -34,6 +35,9 @@ class LiftConfig:
     # eps_p: fingertip distance below which the fingers count as pinched; measured 0.044 on the 3 cm
     # prism. The appendix's "p > eps_p" case is this pinched case: p can only fall below eps_p by closing.
     pinch_threshold: float = 0.05
+    # Choice: the pinched case also needs the hand to touch the prism. The paper's literal p < eps_p
+    # (False) pays for closing on nothing: with it TRPO learned to close the fingers beside the prism.
+    pinch_needs_prism_contact: bool = True
     lift_height: float = 0.05  # eps_h = h_max: height of the prism's centre above its rest, in metres.
     cylinder_radius: float = 0.02  # Paper: a tight virtual cylinder about the start; radius a choice.
     hand_distance_max: float = 0.1  # Pinch point to prism centre beyond which the episode ends. Choice.
@@ -85,6 +89,12 @@ class LiftConcept(concept.ConceptDefinition):
         """Distance between the two opposed fingertips."""
         return geometry.distance(world.thumb_tip_pos, world.finger_3_tip_pos)
 
+    def pinched(self, world, p: float) -> bool:
+        """Whether fingertips `p` apart count as pinching the prism."""
+        if self.config.pinch_needs_prism_contact and not world.contacts[world_module.CONTACT_PRISM_HAND]:
+            return False
+        return p < self.config.pinch_threshold
+
     def succeeded(self, world, context):
         del context  # Unused.
         return self.height(world) > self.config.lift_height
@@ -105,7 +115,7 @@ class LiftConcept(concept.ConceptDefinition):
         if h > c.lift_height:
             return decay * c.bonus
         p = self.pinch(world)
-        if p < c.pinch_threshold:
+        if self.pinched(world, p):
             r_h = (min(max(h, 0.0), c.lift_height) / c.lift_height) ** c.alpha_h
             return decay * (c.w_p + c.w_h * r_h)
         r_p = 1.0 - (min(p, c.p_max) / c.p_max) ** c.alpha_p
