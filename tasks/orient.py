@@ -38,6 +38,8 @@ class OrientConfig:
     start_height: float = 0.1  # In metres. Choice.
     start_range: float = 0.02  # Radius of that working area, in metres (Staging-1's tolerance). Choice.
     start_yaw_range: float = 0.1  # Hand yaw about world z at the start, +-rad. Choice.
+    start_joint_speed: float = 0.3  # Std of the arm joints' start velocities, rad/s: Staging-1 hands
+    # over moving, as Staging-2 does (measured 0.5-1.3 rad/s there). Choice.
 
     def __post_init__(self):
         geometry.axis_indices(self.grasp_axes)
@@ -126,6 +128,7 @@ def start_state(config: OrientConfig):
                   + initializers.uniform_in_ball(random_state, config.start_range))
         yaw = random_state.uniform(-1, 1) * config.start_yaw_range
         initializers.place_hand(physics, world, poser, random_state, target, yaw,
-                                constants.FINGERS_OPEN_QPOS, definition.hard_coded_velocities())
+                                constants.FINGERS_OPEN_QPOS, definition.hard_coded_velocities(),
+                                joint_speed=config.start_joint_speed)
 
     return initialize
