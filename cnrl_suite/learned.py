@@ -5,6 +5,7 @@ against about 5 us in numpy for these small MLPs, and acting happens every step)
 """
 
 import functools
+import json
 import os
 
 from dm_env import specs
@@ -14,9 +15,6 @@ from agents.dqn import actor as dqn_actor
 from agents.trpo import agent as trpo_agent
 from cnrl_suite import concepts
 import tasks
-from tasks import lift
-from tasks import orient
-from tasks import stack
 from tasks.shared import assets
 
 # Shipped concept weights and their provenance; CNRL_WEIGHTS_DIR points elsewhere.
@@ -62,6 +60,7 @@ class TRPOConceptPolicy:
 
 def load_trpo_policy(path: str, definition) -> TRPOConceptPolicy:
     """The deterministic policy of a TRPO checkpoint trained in `definition`'s task."""
+    # The task only supplies specs here, which no config override changes.
     agent = trpo_agent.TRPO.from_checkpoint(path, functools.partial(tasks.load, definition.name),
                                             num_workers=0)
     try:
@@ -70,6 +69,23 @@ def load_trpo_policy(path: str, definition) -> TRPOConceptPolicy:
         agent.close()
     size = sum(definition.feature_sizes().values())
     return TRPOConceptPolicy(actor, size, definition.action_spec())
+
+
+def trained_overrides(weights_dir: str, name: str) -> dict:
+    """The task-config changes a shipped concept was trained with (`"overrides"` in `<name>.json`).
+
+    A concept runs in a network with the definition it was trained in: the same terminals, so that its
+    validity region is the one it learned to stay inside.
+    """
+    path = os.path.join(weights_dir, f'{name}.json')
+    if not os.path.exists(path):
+        return {}
+    with open(path) as f:
+        try:
+            provenance = json.load(f)
+        except json.JSONDecodeError as e:
+            raise ValueError(f'{path} is corrupt ({e})') from e
+    return dict(provenance.get('overrides', {}))
 
 
 def learned_control_concepts(weights_dir: str = WEIGHTS_DIR, fallback=None):
@@ -81,8 +97,9 @@ def learned_control_concepts(weights_dir: str = WEIGHTS_DIR, fallback=None):
         without it a missing checkpoint is an error that says how to train one.
     """
     out = []
-    for definition in (orient.OrientConcept(), lift.LiftConcept(), stack.StackConcept()):
-        path = os.path.join(weights_dir, f'{definition.name}.npz')
+    for name in ('orient', 'lift', 'stack'):
+        path = os.path.join(weights_dir, f'{name}.npz')
+        definition = tasks.make_definition(name, **trained_overrides(weights_dir, name))
         if os.path.exists(path):
             out.append(concepts.ControlConcept(definition, load_trpo_policy(path, definition), kind='learned'))
         elif fallback is not None:

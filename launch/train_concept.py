@@ -21,6 +21,8 @@ import dataclasses
 import functools
 import math
 import os
+import shlex
+import sys
 import time
 
 import numpy as np
@@ -69,6 +71,7 @@ def main(argv=None):
     parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                         help='override a field of the task config (repeatable)')
     parser.add_argument('--no-progress', action='store_true')
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
     if args.steps <= 0:
         parser.error('--steps must be positive')
@@ -97,6 +100,9 @@ def main(argv=None):
         print(f'resuming from {checkpoint}: {agent.num_steps} steps, {agent.num_updates} updates')
     else:
         agent = trpo_agent.TRPO(factory, config, seed=args.seed, num_workers=args.workers)
+    progress['eval_episodes'] = args.eval_episodes
+    progress.setdefault('commands', []).append(
+        ' '.join(['python -m launch.train_concept'] + [shlex.quote(a) for a in argv]))
 
     def evaluate_and_save():
         rate, mean_return, outcomes = evaluate_policy(
@@ -146,7 +152,7 @@ def main(argv=None):
     wall = max(time.perf_counter() - start, 1e-9)
     agent_seconds = timing['learner_seconds'] + timing['actor_seconds']
     evaluations = progress['evaluations']
-    result = dict(**settings, env_steps=agent.num_steps, updates=agent.num_updates,
+    result = dict(**settings, commands=progress['commands'], env_steps=agent.num_steps, updates=agent.num_updates,
                   final_success_rate=evaluations[-1]['success_rate'], best_success_rate=progress['best_success'],
                   agent_seconds=agent_seconds, environment_seconds=timing['environment_seconds'],
                   agent_share_of_wall_time=agent_seconds / wall, trpo_config=dataclasses.asdict(config))

@@ -38,6 +38,10 @@ class LiftConfig:
     # Choice: the pinched case also needs the hand to touch the prism. The paper's literal p < eps_p
     # (False) pays for closing on nothing: with it TRPO learned to close the fingers beside the prism.
     pinch_needs_prism_contact: bool = True
+    # Choice: r_p measures closure towards the prism's width w, 1 - (|p - w| / (p_max - w)) ** alpha_p,
+    # so that closing past it on nothing earns less. w = 0 is the paper's 1 - (p / p_max) ** alpha_p,
+    # which pays most for fingers closed on air (TRPO found that too).
+    pinch_grip_width: float = 0.044  # Fingertip distance with the 3 cm prism between them (measured).
     lift_height: float = 0.05  # eps_h = h_max: height of the prism's centre above its rest, in metres.
     cylinder_radius: float = 0.02  # Paper: a tight virtual cylinder about the start; radius a choice.
     hand_distance_max: float = 0.1  # Pinch point to prism centre beyond which the episode ends. Choice.
@@ -118,7 +122,8 @@ class LiftConcept(concept.ConceptDefinition):
         if self.pinched(world, p):
             r_h = (min(max(h, 0.0), c.lift_height) / c.lift_height) ** c.alpha_h
             return decay * (c.w_p + c.w_h * r_h)
-        r_p = 1.0 - (min(p, c.p_max) / c.p_max) ** c.alpha_p
+        span = c.p_max - c.pinch_grip_width
+        r_p = 1.0 - (min(abs(p - c.pinch_grip_width), span) / span) ** c.alpha_p
         return decay * c.w_p * r_p
 
     def reward_bounds(self):

@@ -17,8 +17,9 @@ from tasks import stack
                          ids=lambda d: d.name)
 def test_shipped_policy_solves_its_task(definition):
     policy = learned.load_trpo_policy(f'{learned.WEIGHTS_DIR}/{definition.name}.npz', definition)
+    overrides = learned.trained_overrides(learned.WEIGHTS_DIR, definition.name)
     rate, _, outcomes = train_concept.evaluate_policy(policy._actor, definition.name, seed=123,
-                                                      episodes=10)
+                                                      episodes=10, overrides=overrides)
     assert rate >= 0.9, outcomes  # 100 of 100 in assets/weights/<name>.json's evaluation.
 
 

@@ -16,7 +16,7 @@ def _run(*args, check=True):
 def test_train_concept_runs_checkpoints_and_resumes(tmp_path):
     out = tmp_path / 'lift'
     args = ('--concept', 'lift', '--seed', '0', '--out', str(out), '--eval-every', '1',
-            '--eval-episodes', '1', '--workers', '2', '--no-progress')
+            '--eval-episodes', '1', '--workers', '2', '--no-progress', '--set', 'alpha_h=1.0')
     first = _run(*args, '--steps', '2048')
     assert 'agent share of wall time' in first.stdout
     for name in ('trpo.npz', 'best.npz', 'metrics.csv', 'evaluations.csv', 'learning_curve.png',
@@ -25,13 +25,38 @@ def test_train_concept_runs_checkpoints_and_resumes(tmp_path):
     assert json.loads((out / 'result.json').read_text())['env_steps'] == 2048
     resumed = _run(*args, '--steps', '3072')
     assert 'resuming from' in resumed.stdout and '2048 steps, 2 updates' in resumed.stdout
-    assert json.loads((out / 'result.json').read_text())['env_steps'] == 3072
+    result = json.loads((out / 'result.json').read_text())
+    assert result['env_steps'] == 3072 and result['overrides'] == {'alpha_h': 1.0}
+    assert len(result['commands']) == 2 and '--set alpha_h=1.0' in result['commands'][0]
+
+    # Shipping it: weights and provenance, whose overrides a concept network reads back.
+    dest = tmp_path / 'weights'
+    shipped = subprocess.run([sys.executable, '-m', 'launch.ship_weights', '--run', str(out), '--episodes',
+                              '2', '--dest', str(dest)], cwd=_REPO, check=True, capture_output=True,
+                             text=True, timeout=600)
+    assert 'of 2 episodes succeeded' in shipped.stdout
+    provenance = json.loads((dest / 'lift.json').read_text())
+    assert provenance['trained_env_steps'] == 3072 and provenance['commands'] == result['commands']
+    assert "--set alpha_h=1.0" in provenance['evaluation']['command']
+    assert (dest / 'lift.npz').read_bytes() == (out / 'trpo.npz').read_bytes()
+    from cnrl_suite import learned  # pylint: disable=g-import-not-at-top
+    assert learned.trained_overrides(str(dest), 'lift') == {'alpha_h': 1.0}
 
 
 def test_train_concept_rejects_unknown_concepts(tmp_path):
     result = _run('--concept', 'pour', '--steps', '10', '--out', str(tmp_path), check=False)
     assert result.returncode != 0
     assert "invalid choice: 'pour'" in result.stderr
+
+
+def test_train_concept_rejects_unknown_config_fields(tmp_path):
+    result = _run('--concept', 'lift', '--steps', '10', '--out', str(tmp_path), '--set', 'alpha_hh=1',
+                  check=False)
+    assert result.returncode != 0
+    assert "unknown LiftConfig fields ['alpha_hh']" in result.stderr
+    result = _run('--concept', 'lift', '--steps', '10', '--out', str(tmp_path), '--set', 'alpha_h',
+                  check=False)
+    assert result.returncode != 0 and "--set takes KEY=VALUE, got 'alpha_h'" in result.stderr
 
 
 def test_corrupt_checkpoint_is_a_clear_error(tmp_path):
