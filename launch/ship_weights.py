@@ -63,6 +63,7 @@ def main(argv=None):
         concept=concept,
         weights=f'{concept}.npz (agents.trpo checkpoint: policy, value function, observation normalizer)',
         commands=progress.get('commands', []), seed=settings['seed'], overrides=overrides,
+        trpo_overrides=settings.get('trpo_overrides', {}),
         checkpoint=f'{args.checkpoint} ({os.path.basename(checkpoint)} of {args.run})',
         trained_env_steps=evaluation['trained_steps'], wall_seconds=round(progress['wall_seconds']),
         machine='2 CPU cores, no GPU', code_commit=_commit(),

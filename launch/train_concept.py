@@ -13,7 +13,8 @@ started again with the same OUT resumes from its last checkpoint (worker episode
 OUT: `metrics.csv` (one row per update), `evaluations.csv`, `learning_curve.png`, `result.json`.
 
 `--set KEY=VALUE` (repeatable) changes a field of the task's config, e.g. `--set alpha_h=1.0` for Lift's
-linear height shaping; without it the task is the paper's. The changes are part of the run's settings.
+linear height shaping, and `--trpo KEY=VALUE` one of TRPO's, e.g. `--trpo initial_log_std=-1.0`;
+without them the task and agent are as configured in the code. Both are part of the run's settings.
 """
 
 import argparse
@@ -70,6 +71,8 @@ def main(argv=None):
                         help='stop once an evaluation reaches this success rate')
     parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                         help='override a field of the task config (repeatable)')
+    parser.add_argument('--trpo', action='append', default=[], metavar='KEY=VALUE',
+                        help='override a TRPOConfig field (repeatable), e.g. initial_log_std=-1.0')
     parser.add_argument('--no-progress', action='store_true')
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
@@ -78,6 +81,11 @@ def main(argv=None):
     try:
         overrides = common.parse_overrides(args.set)
         tasks.make_config(args.concept, **overrides)
+        trpo_overrides = common.parse_overrides(args.trpo)
+        unknown = sorted(set(trpo_overrides) - {f.name for f in dataclasses.fields(trpo_config.TRPOConfig)})
+        if unknown:
+            raise ValueError(f'unknown TRPOConfig fields {unknown}')
+        config = trpo_config.TRPOConfig(**trpo_overrides)
     except (argparse.ArgumentTypeError, ValueError, TypeError) as e:
         parser.error(str(e))
     os.makedirs(args.out, exist_ok=True)
@@ -87,8 +95,9 @@ def main(argv=None):
     settings = dict(concept=args.concept, seed=args.seed)
     if overrides:  # Absent for the paper's task, so that runs from before --set existed still resume.
         settings['overrides'] = overrides
+    if trpo_overrides:
+        settings['trpo_overrides'] = trpo_overrides
     factory = functools.partial(tasks.load, args.concept, **overrides)
-    config = trpo_config.TRPOConfig()
     progress = dict(settings=settings, updates=[], evaluations=[], wall_seconds=0.0, best_success=-1.0)
     try:
         stored = common.load_progress(progress_path, settings, checkpoint)

@@ -48,20 +48,25 @@ class TRPOActor(core.Actor):
 
     `select_action` clips to the action spec as Baselines does when stepping the
     environment; `sample` returns the unclipped action, which rollouts store so the
-    learner's log-probabilities match what was sampled.
+    learner's log-probabilities match what was sampled. With `scale_actions` the policy
+    acts in [-1, 1] per dimension, which `clip` maps linearly onto the spec's bounds.
     """
 
     def __init__(self, policy_params: Mapping[str, Any],
                  normalizer: Optional[running_stats.NormalizerParams],
                  observation_spec: Any, action_spec: Any, seed: int = 0,
                  deterministic: bool = False,
-                 variable_source: Optional[core.VariableSource] = None):
+                 variable_source: Optional[core.VariableSource] = None,
+                 scale_actions: bool = False):
         if not core.is_bounded_continuous(action_spec):
             raise ValueError(f'`action_spec` must be a float BoundedArray, got {action_spec!r}')
         self._keys = observations_lib.observation_keys(observation_spec)
         self._action_spec = action_spec
         self._minimum = np.broadcast_to(action_spec.minimum, action_spec.shape).astype(np.float32)
         self._maximum = np.broadcast_to(action_spec.maximum, action_spec.shape).astype(np.float32)
+        self._scale_actions = scale_actions
+        self._centre = (self._maximum + self._minimum) / 2
+        self._half_range = (self._maximum - self._minimum) / 2
         self._rng = np.random.default_rng(seed)
         self._deterministic = deterministic
         self._variable_source = variable_source
@@ -85,6 +90,10 @@ class TRPOActor(core.Actor):
         return action.reshape(self._action_spec.shape)
 
     def clip(self, action: np.ndarray) -> np.ndarray:
+        """The environment action for a policy sample: clipped to the bounds (and scaled onto them)."""
+        if self._scale_actions:
+            action = self._centre + self._half_range * np.clip(action, -1., 1.)
+            return action.astype(self._action_spec.dtype)
         return np.clip(action, self._minimum, self._maximum).astype(self._action_spec.dtype)
 
     def select_action(self, observation: Any) -> np.ndarray:

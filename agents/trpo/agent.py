@@ -64,7 +64,7 @@ class TRPO(core.VariableSource, core.Saveable):
         self.action_size = int(np.prod(action_spec.shape))
 
         self.networks = trpo_networks.make_networks(
-            self.observation_size, self.action_size, config.hidden_sizes)
+            self.observation_size, self.action_size, config.hidden_sizes, config.initial_log_std)
         self.learner = learning.TRPOLearner(self.networks, config, jax.random.PRNGKey(seed))
         self.normalizer = (running_stats.RunningMeanStd(self.observation_size)
                            if config.normalize_observations else None)
@@ -74,9 +74,11 @@ class TRPO(core.VariableSource, core.Saveable):
             if num_workers < 0:
                 raise ValueError(f'`num_workers` must be >= 0, got {num_workers!r}')
             if num_workers <= 1:
-                workers = workers_lib.InProcessWorkers(env_factory, seed)
+                workers = workers_lib.InProcessWorkers(env_factory, seed,
+                                                       scale_actions=config.scale_actions)
             else:
-                workers = workers_lib.LocalProcessWorkers(env_factory, seed, num_workers)
+                workers = workers_lib.LocalProcessWorkers(env_factory, seed, num_workers,
+                                                          scale_actions=config.scale_actions)
         self.workers = workers
 
         self.num_steps = 0
@@ -166,7 +168,8 @@ class TRPO(core.VariableSource, core.Saveable):
         return trpo_actor.TRPOActor(
             self.get_variables(['policy'])[0], self._normalizer_params(),
             self.environment_spec.observations, self.environment_spec.actions,
-            seed=seed, deterministic=deterministic, variable_source=self)
+            seed=seed, deterministic=deterministic, variable_source=self,
+            scale_actions=self.config.scale_actions)
 
     def get_variables(self, names: Optional[Sequence[str]] = None) -> List[Any]:
         """Numpy copies of 'policy', 'value' params and 'normalizer' (or None)."""

@@ -43,6 +43,12 @@ class TRPOConfig:
     value_epochs: int = 3
     # Value function: minibatch size; the last partial minibatch is dropped (Baselines).
     value_minibatch_size: int = 64
+    # Initial log standard deviation of the Gaussian policy (Baselines: 0, std 1 in action units,
+    # which for JACO's 0.63 rad/s arm joints is exploration at full speed).
+    initial_log_std: float = 0.0
+    # Act in [-1, 1] per action dimension, mapped onto the spec's bounds (as Acme's agents do), so that
+    # exploration is the same fraction of every joint's range (Baselines: False, spec units).
+    scale_actions: bool = False
     # Hidden layer sizes of both policy and value MLPs, tanh (Baselines `MlpPolicy`).
     hidden_sizes: Tuple[int, ...] = (64, 64)
     # Normalize observations with running mean/std and clip to [-5, 5] (Baselines).

@@ -1,7 +1,7 @@
 """TRPO networks: Gaussian MLP policy and value MLP (Baselines' `MlpPolicy`).
 
 Both take *normalized* observations (see `agents.running_stats`). The policy's log
-std is a state-independent parameter initialized to 0; the mean head is initialized
+std is a state-independent parameter initialized to 0 (or `initial_log_std`); the mean head is initialized
 with small weights (normc 0.01) so the initial policy is nearly state-independent.
 """
 
@@ -48,14 +48,15 @@ class TRPONetworks:
 
 
 def make_networks(observation_size: int, action_size: int,
-                  hidden_sizes: Sequence[int] = (64, 64)) -> TRPONetworks:
+                  hidden_sizes: Sequence[int] = (64, 64), initial_log_std: float = 0.0) -> TRPONetworks:
     """Builds the policy and value transforms for flat observations and actions."""
     hidden_sizes = tuple(hidden_sizes)
 
     def policy_fn(obs):  # obs: (batch, observation_size)
         x = _torso(obs, hidden_sizes)
         mean = hk.Linear(action_size, w_init=normc_initializer(0.01), name=MEAN_NAME)(x)
-        log_std = hk.get_parameter(LOG_STD_NAME, (action_size,), init=jnp.zeros)
+        log_std = hk.get_parameter(LOG_STD_NAME, (action_size,),
+                                   init=hk.initializers.Constant(initial_log_std))
         return mean, jnp.broadcast_to(log_std, mean.shape)  # (batch, action_size) each
 
     def value_fn(obs):

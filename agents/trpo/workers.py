@@ -70,8 +70,9 @@ def worker_seeds(seed: int, index: int):
 class Rollout:
     """One environment and one numpy actor; the unit every worker kind runs."""
 
-    def __init__(self, env_factory: EnvFactory, seed: int, index: int):
+    def __init__(self, env_factory: EnvFactory, seed: int, index: int, scale_actions: bool = False):
         env_seed, self._actor_seed = worker_seeds(seed, index)
+        self._scale_actions = scale_actions
         self._env = env_factory(env_seed)
         self._observation_spec = self._env.observation_spec()
         self._action_spec = self._env.action_spec()
@@ -88,7 +89,8 @@ class Rollout:
         if self._actor is None:
             self._actor = trpo_actor.TRPOActor(policy_params, normalizer,
                                                self._observation_spec, self._action_spec,
-                                               seed=self._actor_seed)
+                                               seed=self._actor_seed,
+                                               scale_actions=self._scale_actions)
         else:
             self._actor.set_variables(policy_params, normalizer)
         env_seconds = actor_seconds = 0.0
@@ -180,10 +182,10 @@ class InProcessWorkers(RolloutWorkers):
     same seed; used for tests and single-core runs.
     """
 
-    def __init__(self, env_factory: EnvFactory, seed: int, num_envs: int = 1):
+    def __init__(self, env_factory: EnvFactory, seed: int, num_envs: int = 1, scale_actions: bool = False):
         if num_envs < 1:
             raise ValueError(f'`num_envs` must be >= 1, got {num_envs!r}')
-        self._rollouts = [Rollout(env_factory, seed, i) for i in range(num_envs)]
+        self._rollouts = [Rollout(env_factory, seed, i, scale_actions) for i in range(num_envs)]
 
     @property
     def num_workers(self) -> int:
@@ -200,10 +202,10 @@ class InProcessWorkers(RolloutWorkers):
         self._rollouts = []
 
 
-def _worker_main(conn, env_factory: EnvFactory, seed: int, index: int) -> None:
+def _worker_main(conn, env_factory: EnvFactory, seed: int, index: int, scale_actions: bool) -> None:
     """Serves ('collect', args) / ('close', None) requests over a pipe."""
     try:
-        rollout = Rollout(env_factory, seed, index)
+        rollout = Rollout(env_factory, seed, index, scale_actions)
         conn.send(('ready', None))
     except Exception:  # pylint: disable=broad-except
         conn.send(('error', traceback.format_exc()))
@@ -232,7 +234,7 @@ class LocalProcessWorkers(RolloutWorkers):
     """
 
     def __init__(self, env_factory: EnvFactory, seed: int, num_workers: int,
-                 start_method: str = 'spawn'):
+                 start_method: str = 'spawn', scale_actions: bool = False):
         if num_workers < 1:
             raise ValueError(f'`num_workers` must be >= 1, got {num_workers!r}')
         if start_method not in ('spawn', 'forkserver'):
@@ -243,7 +245,8 @@ class LocalProcessWorkers(RolloutWorkers):
         for i in range(num_workers):
             parent_conn, child_conn = context.Pipe()
             process = context.Process(target=_worker_main,
-                                      args=(child_conn, env_factory, seed, i), daemon=True)
+                                      args=(child_conn, env_factory, seed, i, scale_actions),
+                                      daemon=True)
             process.start()
             child_conn.close()
             self._conns.append(parent_conn)

@@ -130,6 +130,20 @@ def test_actor_normalizes_like_learner_and_clips_only_env_action():
     assert np.abs(clipped).max() <= 1.0 and clipped.dtype == np.float32  # ...env gets clipped.
 
 
+def test_scaled_actions_map_onto_the_spec_bounds():
+    nets = networks.make_networks(1, 2, (4,), initial_log_std=-1.0)
+    params, _ = networks.init_params(nets, jax.random.PRNGKey(0))
+    np.testing.assert_array_equal(params['~']['log_std'], [-1.0, -1.0])
+    act_spec = specs.BoundedArray((2,), np.float64, [-0.5, 0.0], [0.5, 4.0])
+    actor = trpo_actor.TRPOActor(jax.device_get(params), None, specs.Array((1,), np.float64), act_spec,
+                                 scale_actions=True)
+    np.testing.assert_allclose(actor.clip(np.array([0.0, 0.0])), [0.0, 2.0])
+    np.testing.assert_allclose(actor.clip(np.array([0.5, -1.0])), [0.25, 0.0])
+    np.testing.assert_allclose(actor.clip(np.array([3.0, 2.0])), [0.5, 4.0])  # Clipped to [-1, 1] first.
+    plain = trpo_actor.TRPOActor(jax.device_get(params), None, specs.Array((1,), np.float64), act_spec)
+    np.testing.assert_allclose(plain.clip(np.array([0.25, 3.0])), [0.25, 3.0])
+
+
 def test_actor_rejects_discrete_actions():
     nets = networks.make_networks(2, 1, (8,))
     params, _ = networks.init_params(nets, jax.random.PRNGKey(0))
