@@ -42,6 +42,10 @@ class LiftConfig:
     # so that closing past it on nothing earns less. w = 0 is the paper's 1 - (p / p_max) ** alpha_p,
     # which pays most for fingers closed on air (TRPO found that too).
     pinch_grip_width: float = 0.044  # Fingertip distance with the 3 cm prism between them (measured).
+    # Choice: r_p is scaled by r_c = 1 - min(c / centring_range, 1), c the pinch point's offset from the
+    # prism's centre along the finger line, so that closing pays only with the prism between the
+    # fingers (TRPO otherwise learned to close beside it). 0 is the paper's r_p.
+    centring_range: float = 0.03
     lift_height: float = 0.05  # eps_h = h_max: height of the prism's centre above its rest, in metres.
     cylinder_radius: float = 0.02  # Paper: a tight virtual cylinder about the start; radius a choice.
     hand_distance_max: float = 0.1  # Pinch point to prism centre beyond which the episode ends. Choice.
@@ -99,6 +103,13 @@ class LiftConcept(concept.ConceptDefinition):
             return False
         return p < self.config.pinch_threshold
 
+    def centring(self, world) -> float:
+        """r_c: 1 with the prism's centre midway between the fingers, falling to 0 at centring_range."""
+        if not self.config.centring_range:
+            return 1.0
+        offset = abs((world.pinch_pos - world.prism_pos) @ geometry.finger_line(world.pinch_xmat))
+        return 1.0 - min(offset / self.config.centring_range, 1.0)
+
     def succeeded(self, world, context):
         del context  # Unused.
         return self.height(world) > self.config.lift_height
@@ -124,7 +135,7 @@ class LiftConcept(concept.ConceptDefinition):
             return decay * (c.w_p + c.w_h * r_h)
         span = c.p_max - c.pinch_grip_width
         r_p = 1.0 - (min(abs(p - c.pinch_grip_width), span) / span) ** c.alpha_p
-        return decay * c.w_p * r_p
+        return decay * c.w_p * r_p * self.centring(world)
 
     def reward_bounds(self):
         return 0.0, self.config.bonus
