@@ -35,8 +35,9 @@ class LiftConfig:
     # eps_p: fingertip distance below which the fingers count as pinched; measured 0.044 on the 3 cm
     # prism. The appendix's "p > eps_p" case is this pinched case: p can only fall below eps_p by closing.
     pinch_threshold: float = 0.05
-    # Choice: the pinched case also needs the hand to touch the prism. The paper's literal p < eps_p
-    # (False) pays for closing on nothing: with it TRPO learned to close the fingers beside the prism.
+    # Choice: the pinched case also needs both opposed fingers (thumb and finger 3) to touch the prism.
+    # The paper's literal p < eps_p (False) pays for closing on nothing: with it TRPO learned to close
+    # the fingers beside the prism, and with any hand contact, on top of it.
     pinch_needs_prism_contact: bool = True
     # Choice: r_p measures closure towards the prism's width w, 1 - (|p - w| / (p_max - w)) ** alpha_p,
     # so that closing past it on nothing earns less. w = 0 is the paper's 1 - (p / p_max) ** alpha_p,
@@ -99,7 +100,9 @@ class LiftConcept(concept.ConceptDefinition):
 
     def pinched(self, world, p: float) -> bool:
         """Whether fingertips `p` apart count as pinching the prism."""
-        if self.config.pinch_needs_prism_contact and not world.contacts[world_module.CONTACT_PRISM_HAND]:
+        if self.config.pinch_needs_prism_contact and not (
+                world.contacts[world_module.CONTACT_PRISM_THUMB]
+                and world.contacts[world_module.CONTACT_PRISM_FINGER_3]):
             return False
         return p < self.config.pinch_threshold
 

@@ -33,20 +33,28 @@ class WorldState(NamedTuple):
     cube_quat: np.ndarray  # (4,)
     cube_xmat: np.ndarray  # (9,)
     cube_top_pos: np.ndarray  # (3,) centre of the cube's top face.
-    contacts: np.ndarray  # (4,) 1.0 where in contact: prism-table, prism-cube, prism-hand, cube-hand.
+    contacts: np.ndarray  # (6,) 1.0 where in contact: prism-table, prism-cube, prism-hand, cube-hand,
+    # prism-thumb, prism-finger 3 (the CONTACT_* indices).
 
 
 WORLD_STATE_SIZES = collections.OrderedDict(
     joint_pos=9, joint_vel=9, pinch_pos=3, pinch_xmat=9, thumb_tip_pos=3, finger_2_tip_pos=3,
     finger_3_tip_pos=3, prism_pos=3, prism_quat=4, prism_xmat=9, prism_bottom_pos=3, cube_pos=3,
     cube_quat=4, cube_xmat=9,
-    cube_top_pos=3, contacts=4)
-CONTACT_PRISM_TABLE, CONTACT_PRISM_CUBE, CONTACT_PRISM_HAND, CONTACT_CUBE_HAND = range(4)
+    cube_top_pos=3, contacts=6)
+(CONTACT_PRISM_TABLE, CONTACT_PRISM_CUBE, CONTACT_PRISM_HAND, CONTACT_CUBE_HAND, CONTACT_PRISM_THUMB,
+ CONTACT_PRISM_FINGER_3) = range(6)
 
-_OTHER, _TABLE, _PRISM, _CUBE, _HAND = range(5)  # Kinds of geom, for classifying contacts.
-_NUM_KINDS = 5
-_CONTACT_PAIRS = ((_PRISM, _TABLE), (_PRISM, _CUBE), (_PRISM, _HAND), (_CUBE, _HAND))
-_PAIR_CODE_LIST = tuple((a * _NUM_KINDS + b, b * _NUM_KINDS + a) for a, b in _CONTACT_PAIRS)
+# Kinds of geom, for classifying contacts: the thumb (finger 1) and finger 3, the opposed pair, apart
+# from the rest of the hand.
+_OTHER, _TABLE, _PRISM, _CUBE, _HAND, _THUMB, _FINGER_3 = range(7)
+_NUM_KINDS = 7
+_ANY_HAND = (_HAND, _THUMB, _FINGER_3)
+# Each contact flag: the kind pairs that raise it.
+_CONTACT_PAIRS = (((_PRISM, _TABLE),), ((_PRISM, _CUBE),), tuple((_PRISM, h) for h in _ANY_HAND),
+                  tuple((_CUBE, h) for h in _ANY_HAND), ((_PRISM, _THUMB),), ((_PRISM, _FINGER_3),))
+_PAIR_CODE_LIST = tuple(frozenset(code for a, b in pairs for code in (a * _NUM_KINDS + b, b * _NUM_KINDS + a))
+                        for pairs in _CONTACT_PAIRS)
 
 
 WORLD_STATE_SIZE = sum(WORLD_STATE_SIZES.values())
@@ -107,6 +115,10 @@ class World:
         geom_kind[geom_id(self.cube.geom)] = _CUBE
         for geom in self.hand.mjcf_model.find_all('geom'):
             geom_kind[geom_id(geom)] = _HAND
+        for finger, kind in ((1, _THUMB), (3, _FINGER_3)):
+            for body in (f'b_finger_{finger}', f'b_finger_tip_{finger}'):
+                for geom in self.hand.mjcf_model.find('body', body).geom:
+                    geom_kind[geom_id(geom)] = kind
         self._indices = dict(
             qpos=np.array([model.jnt_qposadr[physics.bind(j).element_id] for j in self.joints]),
             qvel=np.array([model.jnt_dofadr[physics.bind(j).element_id] for j in self.joints]),
@@ -144,8 +156,8 @@ class World:
         if data.ncon:
             kinds = idx['geom_kind'][data.contact.geom]  # (ncon, 2)
             present = set((kinds[:, 0] * _NUM_KINDS + kinds[:, 1]).tolist())
-            for i, (code, swapped) in enumerate(_PAIR_CODE_LIST):
-                if code in present or swapped in present:
+            for i, codes in enumerate(_PAIR_CODE_LIST):
+                if not present.isdisjoint(codes):
                     contacts[i] = 1.0
         # One gather per MuJoCo array; the fields are rows of these fresh copies.
         bodies = idx['bodies']

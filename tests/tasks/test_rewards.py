@@ -54,14 +54,16 @@ def test_lift_reward_cases():
                                         finger_3_tip_pos=[0., 0., 0.])
     w = 0.044  # r_p measures closure towards the prism's width.
     assert concept.reward(half_open, {}, t=0) == pytest.approx(0.5 * (1 - ((0.0525 - w) / (0.105 - w)) ** 0.4))
-    touching = np.array([0., 0., 1., 0.])  # Prism-hand contact only.
+    touching = np.array([0., 0., 1., 0., 1., 1.])  # The prism touches the hand: thumb and finger 3.
     pinched_half_lifted = helpers.synthetic_world(
         prism_pos=prism + [0., 0., 0.025], thumb_tip_pos=[0., 0.022, 0.], finger_3_tip_pos=[0., -0.022, 0.],
         contacts=touching)
     assert concept.reward(pinched_half_lifted, {}, t=0) == pytest.approx(0.5 + 0.5 * 0.5 ** 4)
+    on_top = pinched_half_lifted._replace(contacts=np.array([0., 0., 1., 0., 1., 0.]))  # Thumb only.
+    assert concept.reward(on_top, {}, t=0) < 0.5
     # Fingers as close but not on the prism: not pinched, unless the paper's literal p < eps_p is
     # selected; closing further on nothing earns less, unless the paper's r_p is.
-    closed_on_nothing = pinched_half_lifted._replace(contacts=np.zeros(4), pinch_pos=prism + [0., 0., 0.025])
+    closed_on_nothing = pinched_half_lifted._replace(contacts=np.zeros(6), pinch_pos=prism + [0., 0., 0.025])
     assert concept.reward(closed_on_nothing, {}, t=0) == pytest.approx(0.5 * (1 - (0. / (0.105 - w)) ** 0.4))
     shut = helpers.synthetic_world(prism_pos=prism, pinch_pos=prism, thumb_tip_pos=[0., 0.015, 0.],
                                    finger_3_tip_pos=[0., -0.015, 0.])
