@@ -139,10 +139,15 @@ def load(path: str, *, agent: str, config_cls: Optional[type] = None) -> Checkpo
         raise CheckpointError(path, 'header has no config dict')
     if config_cls is not None:
         expected = {f.name for f in dataclasses.fields(config_cls)}
-        if set(config) != expected:
+        # Fields added since the checkpoint was written read as their defaults, which keep the old
+        # behaviour; a field the code does not know is an incompatible checkpoint.
+        defaulted = {f.name for f in dataclasses.fields(config_cls)
+                     if f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING}
+        missing = expected - set(config)
+        if set(config) - expected or missing - defaulted:
             raise CheckpointError(
                 path, f'config fields do not match {config_cls.__name__}: missing '
-                f'{sorted(expected - set(config))}, unexpected {sorted(set(config) - expected)}')
+                f'{sorted(missing - defaulted)}, unexpected {sorted(set(config) - expected)}')
     return Checkpoint(config=config, arrays=arrays, extra=header.get('extra', {}))
 
 

@@ -105,8 +105,23 @@ def test_wrong_agent_kind_raises(tmp_path):
 def test_wrong_config_fields_raise(tmp_path):
     path = str(tmp_path / 'ckpt.npz')
     _save(path, config={'lr': 1e-3, 'other': 1})
-    with pytest.raises(CheckpointError, match=r"missing \['sizes'\], unexpected \['other'\]"):
+    with pytest.raises(CheckpointError, match=r"missing \[\], unexpected \['other'\]"):
         checkpointing.load(path, agent='toy', config_cls=_Config)
+
+    @dataclasses.dataclass(frozen=True)
+    class Required:
+        lr: float
+        sizes: tuple = (64, 64)
+    _save(path, config={'sizes': [1]})
+    with pytest.raises(CheckpointError, match=r"missing \['lr'\], unexpected \[\]"):
+        checkpointing.load(path, agent='toy', config_cls=Required)
+
+
+def test_fields_added_since_a_checkpoint_read_as_their_defaults(tmp_path):
+    path = str(tmp_path / 'ckpt.npz')
+    _save(path, config={'lr': 0.5})  # Written before `sizes` existed.
+    loaded = checkpointing.load(path, agent='toy', config_cls=_Config)
+    assert checkpointing.config_from_dict(_Config, loaded.config) == _Config(lr=0.5, sizes=(64, 64))
 
 
 def test_plain_npz_without_header_raises(tmp_path):
