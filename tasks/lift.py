@@ -47,6 +47,9 @@ class LiftConfig:
     # prism's centre along the finger line, so that closing pays only with the prism between the
     # fingers (TRPO otherwise learned to close beside it). 0 is the paper's r_p.
     centring_range: float = 0.03
+    # Choice: that share of the unpinched reward pays for each opposed finger touching the prism, which
+    # closing on air cannot earn. 0 is the paper's r_p alone.
+    touch_weight: float = 0.5
     lift_height: float = 0.05  # eps_h = h_max: height of the prism's centre above its rest, in metres.
     cylinder_radius: float = 0.02  # Paper: a tight virtual cylinder about the start; radius a choice.
     hand_distance_max: float = 0.1  # Pinch point to prism centre beyond which the episode ends. Choice.
@@ -138,7 +141,9 @@ class LiftConcept(concept.ConceptDefinition):
             return decay * (c.w_p + c.w_h * r_h)
         span = c.p_max - c.pinch_grip_width
         r_p = 1.0 - (min(abs(p - c.pinch_grip_width), span) / span) ** c.alpha_p
-        return decay * c.w_p * r_p * self.centring(world)
+        touching = 0.5 * (world.contacts[world_module.CONTACT_PRISM_THUMB]
+                          + world.contacts[world_module.CONTACT_PRISM_FINGER_3])
+        return decay * c.w_p * ((1 - c.touch_weight) * r_p * self.centring(world) + c.touch_weight * touching)
 
     def reward_bounds(self):
         return 0.0, self.config.bonus

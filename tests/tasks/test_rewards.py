@@ -53,7 +53,10 @@ def test_lift_reward_cases():
     half_open = helpers.synthetic_world(prism_pos=prism, pinch_pos=prism, thumb_tip_pos=[0., 0.0525, 0.],
                                         finger_3_tip_pos=[0., 0., 0.])
     w = 0.044  # r_p measures closure towards the prism's width.
-    assert concept.reward(half_open, {}, t=0) == pytest.approx(0.5 * (1 - ((0.0525 - w) / (0.105 - w)) ** 0.4))
+    r_p = 1 - ((0.0525 - w) / (0.105 - w)) ** 0.4
+    assert concept.reward(half_open, {}, t=0) == pytest.approx(0.5 * 0.5 * r_p)  # Half is for touching.
+    thumb_on = half_open._replace(contacts=np.array([0., 0., 1., 0., 1., 0.]))
+    assert concept.reward(thumb_on, {}, t=0) == pytest.approx(0.5 * (0.5 * r_p + 0.5 * 0.5))
     touching = np.array([0., 0., 1., 0., 1., 1.])  # The prism touches the hand: thumb and finger 3.
     pinched_half_lifted = helpers.synthetic_world(
         prism_pos=prism + [0., 0., 0.025], thumb_tip_pos=[0., 0.022, 0.], finger_3_tip_pos=[0., -0.022, 0.],
@@ -64,15 +67,15 @@ def test_lift_reward_cases():
     # Fingers as close but not on the prism: not pinched, unless the paper's literal p < eps_p is
     # selected; closing further on nothing earns less, unless the paper's r_p is.
     closed_on_nothing = pinched_half_lifted._replace(contacts=np.zeros(6), pinch_pos=prism + [0., 0., 0.025])
-    assert concept.reward(closed_on_nothing, {}, t=0) == pytest.approx(0.5 * (1 - (0. / (0.105 - w)) ** 0.4))
+    assert concept.reward(closed_on_nothing, {}, t=0) == pytest.approx(0.5 * 0.5 * (1 - (0. / (0.105 - w)) ** 0.4))
     shut = helpers.synthetic_world(prism_pos=prism, pinch_pos=prism, thumb_tip_pos=[0., 0.015, 0.],
                                    finger_3_tip_pos=[0., -0.015, 0.])
-    assert concept.reward(shut, {}, t=0) == pytest.approx(0.5 * (1 - (0.014 / (0.105 - w)) ** 0.4))
+    assert concept.reward(shut, {}, t=0) == pytest.approx(0.5 * 0.5 * (1 - (0.014 / (0.105 - w)) ** 0.4))
     # Closing beside the prism (offset along the finger line, the pinch frame's x here) pays less.
     beside = half_open._replace(pinch_pos=prism + [0.01, 0., 0.])
     assert concept.reward(beside, {}, t=0) == pytest.approx(concept.reward(half_open, {}, t=0) * (1 - 0.01 / 0.03))
     literal = lift.LiftConcept(lift.LiftConfig(pinch_needs_prism_contact=False, pinch_grip_width=0.0,
-                                               centring_range=0.0))
+                                               centring_range=0.0, touch_weight=0.0))
     assert literal.reward(closed_on_nothing, {}, t=0) == pytest.approx(0.5 + 0.5 * 0.5 ** 4)
     assert literal.reward(shut, {}, t=0) == 0.5  # Closed on air counts as pinched: the hack TRPO found.
     lifted = helpers.synthetic_world(prism_pos=prism + [0., 0., 0.06])
