@@ -50,6 +50,9 @@ class LiftConfig:
     # Choice: that share of the unpinched reward pays for each opposed finger touching the prism, which
     # closing on air cannot earn. 0 is the paper's r_p alone.
     touch_weight: float = 0.5
+    # Choice, a guiding terminal: fingertips closer than this without pinching the prism closed on air
+    # (fully closed they are 3.0 cm apart; on the prism 3.4-4.4 cm). 0 keeps the paper's terminals.
+    missed_grasp_pinch: float = 0.032
     lift_height: float = 0.05  # eps_h = h_max: height of the prism's centre above its rest, in metres.
     cylinder_radius: float = 0.02  # Paper: a tight virtual cylinder about the start; radius a choice.
     hand_distance_max: float = 0.1  # Pinch point to prism centre beyond which the episode ends. Choice.
@@ -126,6 +129,9 @@ class LiftConcept(concept.ConceptDefinition):
             return concept.Outcome.PRISM_LEFT_CYLINDER
         if geometry.distance(world.pinch_pos, world.prism_pos) > self.config.hand_distance_max:
             return concept.Outcome.HAND_TOO_FAR
+        p = self.pinch(world)
+        if p < self.config.missed_grasp_pinch and not self.pinched(world, p):
+            return concept.Outcome.GRASP_MISSED
         return None
 
     def reward(self, world, context, t):

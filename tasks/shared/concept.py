@@ -26,6 +26,7 @@ class Outcome(str, enum.Enum):
     HAND_TOO_FAR = 'hand_too_far'  # Orient, Lift: the pinch point left the region around the prism.
     PRISM_TIPPED = 'prism_tipped'  # Orient: the prism tipped more than the limit.
     PRISM_LEFT_CYLINDER = 'prism_left_cylinder'  # Lift: the prism slid outside the lift cylinder.
+    GRASP_MISSED = 'grasp_missed'  # Lift: the fingers closed without pinching the prism.
     PRISM_TOO_FAR_FROM_CUBE = 'prism_too_far_from_cube'  # Stack.
     PRISM_TOUCHED_TABLE = 'prism_touched_table'  # Stack: the prism touched the ground.
     PRISM_OFF_TABLE = 'prism_off_table'  # Grasp-and-Stack: the prism left the workspace.

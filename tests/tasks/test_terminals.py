@@ -94,6 +94,28 @@ def test_lift_hand_too_far():
     _assert_terminal(*_step_once(env), Outcome.HAND_TOO_FAR)
 
 
+def test_lift_grasp_missed_when_the_fingers_close_on_air():
+    env = tasks.load('lift', seed=0)
+    env.reset()
+    prism = env.task.world_state.prism_pos.copy()
+    helpers.move_prism(env, prism + [0., 0.015, 0.])  # Out from between the fingers, in the cylinder.
+    finger_qpos = env.task.world.indices['qpos'][constants.NUM_ARM_JOINTS:]
+    env.physics.data.qpos[finger_qpos] = constants.FINGER_RANGE[1]  # Fully closed: 3.0 cm apart.
+    env.physics.forward()
+    _assert_terminal(*_step_once(env), Outcome.GRASP_MISSED)
+
+
+def test_lift_closed_fingers_on_the_prism_are_no_miss():
+    env = tasks.load('lift', seed=0)
+    env.reset()
+    for _ in range(25):  # The arm still, the opposed fingers closing at full speed: a pinch.
+        timestep = env.step(np.array([0., 0., 0., 5., 5.]))
+    definition = env.task.definition
+    world = env.task.world_state
+    assert definition.pinched(world, definition.pinch(world))
+    assert env.task.outcome is None and not timestep.last()
+
+
 def test_stack_prism_touched_table():
     env = tasks.load('stack', seed=0)
     env.reset()
