@@ -26,10 +26,10 @@ _START_TRIES = 20
 class LiftConfig:
     """Every constant of the Lift concept. Paper values where it gives them; our choices say so."""
     step_limit: int = constants.SUBTASK_STEP_LIMIT  # Paper.
-    alpha_p: float = 0.4  # Paper gives none; the sharpness Orient uses.
+    alpha_p: float = 1.0  # Paper gives none; linear (0.4, Orient's sharpness, pays little until closed).
     alpha_h: float = 4.0  # Paper.
-    w_p: float = 0.5  # Choice: best shaped reward w_p + w_h = 1.
-    w_h: float = 0.5
+    w_p: float = 0.2  # Choice: best shaped reward w_p + w_h = 1; holding a pinch earns little more
+    w_h: float = 0.8  # than closing, so that lifting pays (at 0.5 and 0.5 TRPO learned to hold).
     bonus: float = 50.0  # Choice: exceeds (step_limit + 1) / 2 = 25.5.
     p_max: float = 0.105  # Fingertip distance of the fully open hand, in metres (measured in the model).
     # eps_p: fingertip distance below which the fingers count as pinched; measured 0.044 on the 3 cm
@@ -47,14 +47,14 @@ class LiftConfig:
     # prism's centre along the finger line, so that closing pays only with the prism between the
     # fingers (TRPO otherwise learned to close beside it). 0 is the paper's r_p.
     centring_range: float = 0.03
-    # Choice: that share of the unpinched reward pays for each opposed finger touching the prism, which
-    # closing on air cannot earn. 0 is the paper's r_p alone.
-    touch_weight: float = 0.5
+    # Choice: that share of the unpinched reward pays for each opposed finger touching the prism. Off: at
+    # 0.5 TRPO learned to push the prism with one finger.
+    touch_weight: float = 0.0
     # Choice, a guiding terminal: fingertips closer than this without pinching the prism closed on air
     # (fully closed they are 3.0 cm apart; on the prism 3.4-4.4 cm). 0 keeps the paper's terminals.
     missed_grasp_pinch: float = 0.032
     lift_height: float = 0.05  # eps_h = h_max: height of the prism's centre above its rest, in metres.
-    cylinder_radius: float = 0.02  # Paper: a tight virtual cylinder about the start; radius a choice.
+    cylinder_radius: float = 0.04  # Paper: a tight virtual cylinder about the start; radius a choice.
     hand_distance_max: float = 0.1  # Pinch point to prism centre beyond which the episode ends. Choice.
     # Start: anywhere in Orient's success set, moving, as a learned Orient leaves it (measured: pinch
     # point up to 1 cm from the goal, finger line up to 10 degrees off, hand tilted up to 10 degrees,

@@ -45,7 +45,7 @@ def test_orient_paper_symmetric_axes_accept_either_horizontal_axis():
 
 
 def test_lift_reward_cases():
-    concept = lift.LiftConcept()
+    concept = lift.LiftConcept(lift.LiftConfig(alpha_p=0.4, w_p=0.5, w_h=0.5, touch_weight=0.5))
     prism = np.array([0.1, 0., 0.015])
     open_hand = helpers.synthetic_world(prism_pos=prism, thumb_tip_pos=[0., 0.06, 0.],
                                         finger_3_tip_pos=[0., -0.06, 0.])
@@ -74,8 +74,10 @@ def test_lift_reward_cases():
     # Closing beside the prism (offset along the finger line, the pinch frame's x here) pays less.
     beside = half_open._replace(pinch_pos=prism + [0.01, 0., 0.])
     assert concept.reward(beside, {}, t=0) == pytest.approx(concept.reward(half_open, {}, t=0) * (1 - 0.01 / 0.03))
-    literal = lift.LiftConcept(lift.LiftConfig(pinch_needs_prism_contact=False, pinch_grip_width=0.0,
-                                               centring_range=0.0, touch_weight=0.0))
+    literal = lift.LiftConcept(lift.LiftConfig(alpha_p=0.4, w_p=0.5, w_h=0.5, pinch_needs_prism_contact=False,
+                                               pinch_grip_width=0.0, centring_range=0.0))
+    defaults = lift.LiftConcept()  # Linear r_p, w_p 0.2, no touch share.
+    assert defaults.reward(half_open, {}, t=0) == pytest.approx(0.2 * (1 - (0.0525 - w) / (0.105 - w)))
     assert literal.reward(closed_on_nothing, {}, t=0) == pytest.approx(0.5 + 0.5 * 0.5 ** 4)
     assert literal.reward(shut, {}, t=0) == 0.5  # Closed on air counts as pinched: the hack TRPO found.
     lifted = helpers.synthetic_world(prism_pos=prism + [0., 0., 0.06])

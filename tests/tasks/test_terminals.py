@@ -81,7 +81,7 @@ def test_lift_prism_left_cylinder():
     env = tasks.load('lift', seed=0)
     env.reset()
     prism = env.task.world_state.prism_pos.copy()
-    prism[0] += 0.03  # The cylinder's radius is 2 cm.
+    prism[0] += 0.05  # The cylinder's radius is 4 cm.
     helpers.move_prism(env, prism)
     _assert_terminal(*_step_once(env), Outcome.PRISM_LEFT_CYLINDER)
 
