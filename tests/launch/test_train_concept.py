@@ -42,6 +42,12 @@ def test_train_concept_runs_checkpoints_and_resumes(tmp_path):
     from cnrl_suite import learned  # pylint: disable=g-import-not-at-top
     assert learned.trained_overrides(str(dest), 'lift') == {'alpha_h': 1.0}
 
+    # And plotting it over seeds (one seed here).
+    plot = tmp_path / 'lift.png'
+    plotted = subprocess.run([sys.executable, '-m', 'launch.plot_concepts', '--runs', str(out), '--out',
+                              str(plot)], cwd=_REPO, check=True, capture_output=True, text=True, timeout=600)
+    assert 'wrote' in plotted.stdout and '(1 runs)' in plotted.stdout and plot.stat().st_size > 0
+
 
 def test_train_concept_rejects_unknown_concepts(tmp_path):
     result = _run('--concept', 'pour', '--steps', '10', '--out', str(tmp_path), check=False)

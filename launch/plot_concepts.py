@@ -1,0 +1,80 @@
+"""Plots TRPO concept training over seeds as the paper does: mean episode return against samples, with
+the min-to-max band over seeds.
+
+  python -m launch.plot_concepts --runs 'runs/stack-*' --out docs/stack_training.png [--label Stack]
+
+Each `train_concept` run's per-update mean training episode return (`progress.json`) is interpolated
+onto a common grid of environment steps; past a run's last update it no longer counts. The evaluation
+success rate of each run's training evaluations is drawn beside it.
+"""
+
+import argparse
+import glob
+import os
+
+import numpy as np
+
+from launch import common
+
+
+def load_runs(patterns):
+    runs = []
+    for pattern in patterns:
+        for directory in sorted(glob.glob(pattern)):
+            path = os.path.join(directory, 'progress.json')
+            if os.path.exists(path):
+                progress = common.read_json(path)
+                if progress.get('updates'):
+                    runs.append((directory, progress))
+    return runs
+
+
+def on_grid(steps, values, grid):
+    """`values` at `steps` interpolated onto `grid`; nan outside the run's range."""
+    steps, values = np.asarray(steps, np.float64), np.asarray(values, np.float64)
+    keep = ~np.isnan(values)
+    inside = (grid >= steps[keep][0]) & (grid <= steps[keep][-1])
+    return np.where(inside, np.interp(grid, steps[keep], values[keep]), np.nan)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--runs', nargs='+', required=True, help='run directories or glob patterns')
+    parser.add_argument('--out', required=True, help='the PNG to write')
+    parser.add_argument('--label', default=None)
+    args = parser.parse_args(argv)
+    runs = load_runs(args.runs)
+    if not runs:
+        parser.error(f'no train_concept runs in {args.runs}')
+    last = max(p['updates'][-1]['env_steps'] for _, p in runs)
+    grid = np.linspace(0, last, 300)
+    returns = np.array([on_grid([u['env_steps'] for u in p['updates']],
+                                [u['mean_episode_return'] for u in p['updates']], grid) for _, p in runs])
+    import matplotlib.pyplot as plt  # pylint: disable=g-import-not-at-top
+    figure, axes = plt.subplots(1, 2, figsize=(11, 4))
+    with np.errstate(all='ignore'):
+        mean = np.nanmean(returns, axis=0)
+        low, high = np.nanmin(returns, axis=0), np.nanmax(returns, axis=0)
+    axes[0].plot(grid, mean, label=f'mean of {len(runs)} seeds')
+    axes[0].fill_between(grid, low, high, alpha=0.3, label='min to max')
+    axes[0].set_ylabel('mean training episode return')
+    for directory, progress in runs:
+        evaluations = progress['evaluations']
+        axes[1].plot([e['env_steps'] for e in evaluations], [e['success_rate'] for e in evaluations],
+                     marker='.', label=f'seed {progress["settings"]["seed"]}')
+    axes[1].axhline(0.95, color='gray', linestyle='--', linewidth=1)
+    axes[1].set_ylabel('training evaluation success rate')
+    for axis in axes:
+        axis.set_xlabel('environment steps (samples)')
+        axis.grid(alpha=0.3)
+        axis.legend(loc='lower right')
+    figure.suptitle(args.label or f'TRPO {runs[0][1]["settings"]["concept"]}')
+    figure.tight_layout()
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+    figure.savefig(args.out, dpi=100)
+    plt.close(figure)
+    print(f'wrote {args.out} ({len(runs)} runs)')
+
+
+if __name__ == '__main__':
+    main()
