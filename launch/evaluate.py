@@ -19,6 +19,7 @@ from cnrl_suite import hierarchy
 from cnrl_suite import library
 from launch import common
 import tasks
+from tasks.shared.concept import Outcome
 
 
 def root_policy_from_checkpoint(path, network_name, concept_source, invalid_child):
@@ -30,12 +31,22 @@ def root_policy_from_checkpoint(path, network_name, concept_source, invalid_chil
     return learned.DQNSelectorPolicy(dqn_agent.DQN.from_checkpoint(path, spec_env))
 
 
+def _failure_cause(trace, selectors) -> str:
+    """The last control concept that ended short of success in a failed episode, and how."""
+    for record in reversed(trace):
+        for termination in reversed(record.terminations):
+            if termination.concept not in selectors and termination.reason is not Outcome.SUCCESS:
+                return f'{termination.concept}: {termination.reason.value}'
+    return 'no control concept failed'
+
+
 def evaluate(network_name, concept_source, episodes, seed, root_policy=None, invalid_child='mask',
              progress=True):
     kwargs = {} if root_policy is None else {'root_policy': root_policy}
     network = library.build(network_name, concept_source, invalid_child=invalid_child, **kwargs)
-    loop = hierarchy.HierarchicalLoop(network, tasks.load('grasp_and_stack', seed=seed), keep_trace=False)
-    failures = collections.Counter()
+    loop = hierarchy.HierarchicalLoop(network, tasks.load('grasp_and_stack', seed=seed), keep_trace=True)
+    selectors = {s.name for s in network.selectors}
+    failures, causes = collections.Counter(), collections.Counter()
     activations, concept_steps = collections.Counter(), collections.Counter()
     successes = 0
     kinematics = classical.shared_kinematics()
@@ -46,12 +57,14 @@ def evaluate(network_name, concept_source, episodes, seed, root_policy=None, inv
         successes += summary.success
         if not summary.success:
             failures[summary.outcome.value] += 1
+            causes[_failure_cause(loop.trace, selectors)] += 1
         activations.update(summary.activations)
         concept_steps.update(summary.concept_steps)
     seconds = time.perf_counter() - start
     return dict(network=network_name, concepts=concept_source, seed=seed, invalid_child=invalid_child,
                 episodes=episodes, successes=successes, success_rate=successes / episodes,
-                env_steps=loop.env_steps, failures=dict(failures), activations=dict(activations),
+                env_steps=loop.env_steps, failures=dict(failures), failure_causes=dict(causes.most_common()),
+                activations=dict(activations),
                 concept_steps=dict(concept_steps), decisions=dict(loop.decisions),
                 steps_per_second=loop.env_steps / seconds, wall_seconds=seconds,
                 ik_solves_per_episode=(kinematics.solves - solves_before) / episodes)
@@ -81,6 +94,8 @@ def main(argv=None):
           f'{result["env_steps"]} env steps, {result["steps_per_second"]:.0f} steps/s, '
           f'{result["ik_solves_per_episode"]:.1f} IK solves per episode')
     print(f'failures: {result["failures"] or "none"}')
+    if result['failure_causes']:
+        print(f'failure causes (the last control concept to fail): {result["failure_causes"]}')
     print(f'activations: {result["activations"]}')
     if args.json:
         common.write_json_atomically(args.json, result)
