@@ -73,7 +73,7 @@ def test_validity_exit_mid_run_returns_control_to_the_parent():
         assert loop.advance(max_steps=1) == 'paused'
     loop.advance(max_steps=3)
     prism = loop.world.prism_pos.copy()
-    prism[0] += 0.03  # Out of Lift's 2 cm cylinder; Grasp's own region still holds.
+    prism[0] += 0.05  # Out of Lift's 4 cm cylinder; Grasp's own region still holds.
     helpers.move_prism(loop.environment, prism)
     loop.advance(max_steps=1)
     ends = [(t.concept, t.reason) for t in loop.trace[-1].terminations]
@@ -166,7 +166,8 @@ def test_deployment_validity_region_can_be_tighter_than_training():
     from tasks import lift  # pylint: disable=g-import-not-at-top
     training = validity.ValidityRegion(lift.LiftConcept())
     deployment = validity.ValidityRegion(lift.LiftConcept(), cylinder_radius=0.005)
-    world = helpers.synthetic_world(prism_pos=[0.11, 0., 0.015], pinch_pos=[0.1, 0., 0.03])
+    world = helpers.synthetic_world(prism_pos=[0.11, 0., 0.015], pinch_pos=[0.1, 0., 0.03],
+                                    thumb_tip_pos=[0.1, 0.06, 0.03], finger_3_tip_pos=[0.1, -0.06, 0.03])
     context = {'prism_start_xy': np.array([0.1, 0.])}
     assert training.contains(world, context)
     assert deployment.exit_reason(world, context) is Outcome.PRISM_LEFT_CYLINDER
