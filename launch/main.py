@@ -7,8 +7,8 @@ with DQN over frozen children (the paper's no-op variant for children chosen out
 region), evaluates the trained network on 100 randomized episodes (masking such children, as a
 deployed network does), records one episode as a rerun
 timeline, benchmarks every task against the raw MuJoCo ceiling and renders each task's start state;
-then it says where each output is. Concepts default to the scripted ones until learned weights ship in
-`assets/weights/`.
+then it says where each output is. Concepts default to the learned ones shipped in `assets/weights/`
+(the scripted ones if any of Orient, Lift and Stack is missing there).
 """
 
 import argparse
