@@ -31,12 +31,11 @@ def root_policy_from_checkpoint(path, network_name, concept_source, invalid_chil
     return learned.DQNSelectorPolicy(dqn_agent.DQN.from_checkpoint(path, spec_env))
 
 
-def _failure_cause(trace, selectors) -> str:
+def _failure_cause(terminations, selectors) -> str:
     """The last control concept that ended short of success in a failed episode, and how."""
-    for record in reversed(trace):
-        for termination in reversed(record.terminations):
-            if termination.concept not in selectors and termination.reason is not Outcome.SUCCESS:
-                return f'{termination.concept}: {termination.reason.value}'
+    for termination in reversed(terminations):
+        if termination.concept not in selectors and termination.reason is not Outcome.SUCCESS:
+            return f'{termination.concept}: {termination.reason.value}'
     return 'no control concept failed'
 
 
@@ -44,7 +43,7 @@ def evaluate(network_name, concept_source, episodes, seed, root_policy=None, inv
              progress=True):
     kwargs = {} if root_policy is None else {'root_policy': root_policy}
     network = library.build(network_name, concept_source, invalid_child=invalid_child, **kwargs)
-    loop = hierarchy.HierarchicalLoop(network, tasks.load('grasp_and_stack', seed=seed), keep_trace=True)
+    loop = hierarchy.HierarchicalLoop(network, tasks.load('grasp_and_stack', seed=seed), keep_trace=False)
     selectors = {s.name for s in network.selectors}
     failures, causes = collections.Counter(), collections.Counter()
     activations, concept_steps = collections.Counter(), collections.Counter()
@@ -57,7 +56,8 @@ def evaluate(network_name, concept_source, episodes, seed, root_policy=None, inv
         successes += summary.success
         if not summary.success:
             failures[summary.outcome.value] += 1
-            causes[_failure_cause(loop.trace, selectors)] += 1
+            # run_episode is one advance, so its terminations are the whole episode's.
+            causes[_failure_cause(loop.last_terminations, selectors)] += 1
         activations.update(summary.activations)
         concept_steps.update(summary.concept_steps)
     seconds = time.perf_counter() - start

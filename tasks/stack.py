@@ -187,8 +187,9 @@ class ReferenceGrasps:
         pinch_rotation = state.pinch_xmat.reshape(3, 3)
         pinch_quat = np.empty(4)
         mujoco.mju_mat2Quat(pinch_quat, state.pinch_xmat)
-        prism_quat_in_pinch = np.empty(4)
-        mujoco.mju_mulQuat(prism_quat_in_pinch, _conjugate(pinch_quat), state.prism_quat)
+        inverse_pinch_quat, prism_quat_in_pinch = np.empty(4), np.empty(4)
+        mujoco.mju_negQuat(inverse_pinch_quat, pinch_quat)
+        mujoco.mju_mulQuat(prism_quat_in_pinch, inverse_pinch_quat, state.prism_quat)
         return (state.joint_pos[constants.NUM_ARM_JOINTS:].copy(),
                 pinch_rotation.T @ (state.prism_pos - state.pinch_pos), prism_quat_in_pinch)
 
@@ -226,10 +227,6 @@ class ReferenceGrasps:
         actual_rotation = physics.data.site_xmat[indices['pinch']].reshape(3, 3)
         initializers.set_free_body(physics, indices['prism_qpos'], indices['prism_qvel'],
                                    actual_pinch + actual_rotation @ prism_pos_in_pinch, prism_quat)
-
-
-def _conjugate(quat):
-    return quat * np.array([1., -1., -1., -1.])
 
 
 def start_state(config: StackConfig):

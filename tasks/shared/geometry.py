@@ -58,9 +58,3 @@ def distance(a: np.ndarray, b: np.ndarray) -> float:
     d = a - b
     return math.sqrt(d @ d)
 
-
-def distance_to_box(point: np.ndarray, centre: np.ndarray, xmat: np.ndarray, half_size: np.ndarray) -> float:
-    """Distance from `point` to the surface of a box (0 on or inside it), the box given by its frame."""
-    local = xmat.reshape(3, 3).T @ (point - centre)
-    outside = np.maximum(np.abs(local) - half_size, 0.)
-    return float(np.sqrt(outside @ outside))

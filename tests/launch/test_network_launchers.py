@@ -29,6 +29,7 @@ def test_evaluate_writes_the_summary(tmp_path):
         assert key in summary
     assert summary['episodes'] == 3
     assert summary['successes'] + sum(summary['failures'].values()) == 3
+    assert sum(summary['failure_causes'].values()) == sum(summary['failures'].values())
     assert summary['activations']['staging_1'] >= 3
 
 
