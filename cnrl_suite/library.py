@@ -20,6 +20,12 @@ ROOT = 'grasp_and_stack'
 FLAT_CHILDREN = ('staging_1', 'orient', 'lift', 'staging_2', 'stack')
 MULTILEVEL_CHILDREN = ('staging_1', 'grasp', 'staging_2', 'stack')
 GRASP_CHILDREN = ('orient', 'lift')
+GRASP = grasp_module.GraspConcept.name
+# The selectors of each network, and the `build` keyword that gives each its policy.
+SELECTOR_POLICY_KEYWORDS = {
+    'flat': {ROOT: 'root_policy'},
+    'multilevel': {ROOT: 'root_policy', GRASP: 'grasp_policy'},
+}
 
 _ORIENT = orient.OrientConcept()
 _LIFT = lift.LiftConcept()
@@ -94,18 +100,27 @@ def rule_selector(children, rule):
     return concepts.RuleSelector(rule, len(children))
 
 
+def _invalid_child(invalid_child, selector: str) -> str:
+    """A selector's treatment of children outside their regions: one for all, or {selector: mode}."""
+    if isinstance(invalid_child, str):
+        return invalid_child
+    return invalid_child.get(selector, 'mask')
+
+
 def multilevel(concept_source: str = 'scripted', root_policy=None, grasp_policy=None,
-               invalid_child: str = 'mask') -> network_module.ConceptNetwork:
-    """The paper's two-level network. Policies default to the fixed rules."""
+               invalid_child='mask') -> network_module.ConceptNetwork:
+    """The paper's two-level network. Policies default to the fixed rules; `invalid_child` is 'mask'
+    or 'noop' for both selectors, or {selector name: mode} (those left out mask)."""
     grasp_policy = grasp_policy or rule_selector(
         GRASP_CHILDREN, lambda world, legal: _first_legal(_grasp_order(world), GRASP_CHILDREN, legal))
     root_policy = root_policy or rule_selector(
         MULTILEVEL_CHILDREN, _stage_rule(MULTILEVEL_CHILDREN, lambda world: ('grasp',)))
     nodes = [
         concepts.SelectorConcept(grasp_and_stack.GraspAndStackConcept(), MULTILEVEL_CHILDREN, root_policy,
-                                 invalid_child=invalid_child, state_transform=selector_state()),
+                                 invalid_child=_invalid_child(invalid_child, ROOT),
+                                 state_transform=selector_state()),
         concepts.SelectorConcept(grasp_module.GraspConcept(), GRASP_CHILDREN, grasp_policy,
-                                 invalid_child=invalid_child),
+                                 invalid_child=_invalid_child(invalid_child, GRASP)),
         *staging_concepts(),
         *control_concepts(concept_source),
     ]
@@ -113,12 +128,13 @@ def multilevel(concept_source: str = 'scripted', root_policy=None, grasp_policy=
 
 
 def flat(concept_source: str = 'scripted', root_policy=None,
-         invalid_child: str = 'mask') -> network_module.ConceptNetwork:
+         invalid_child='mask') -> network_module.ConceptNetwork:
     """The paper's single-level network: one selector over all five control concepts."""
     root_policy = root_policy or rule_selector(FLAT_CHILDREN, _stage_rule(FLAT_CHILDREN, _grasp_order))
     nodes = [
         concepts.SelectorConcept(grasp_and_stack.GraspAndStackConcept(), FLAT_CHILDREN, root_policy,
-                                 invalid_child=invalid_child, state_transform=selector_state()),
+                                 invalid_child=_invalid_child(invalid_child, ROOT),
+                                 state_transform=selector_state()),
         *staging_concepts(),
         *control_concepts(concept_source),
     ]
@@ -136,6 +152,17 @@ def selector_state() -> transforms.Transformation:
         return np.concatenate([features[n] for n in names])
     return transforms.Transformation('selector_features', transform, transforms.WORLD_STATE_SPEC,
                                      specs.Array((size,), np.float64, 'selector_features'))
+
+
+def policy_keyword(network_name: str, selector: str) -> str:
+    """The `build` keyword argument that sets `selector`'s policy in `network_name`."""
+    if network_name not in SELECTOR_POLICY_KEYWORDS:
+        raise ValueError(f'unknown network {network_name!r}; valid networks are {", ".join(NETWORKS)}')
+    keywords = SELECTOR_POLICY_KEYWORDS[network_name]
+    if selector not in keywords:
+        raise ValueError(f'the {network_name} network has no selector {selector!r}; its selectors are '
+                         f'{", ".join(keywords)}')
+    return keywords[selector]
 
 
 def build(name: str, concept_source: str = 'scripted', **kwargs) -> network_module.ConceptNetwork:

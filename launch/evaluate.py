@@ -1,11 +1,13 @@
 """Evaluates a concept network on randomized grasp-and-stack episodes.
 
   python -m launch.evaluate --network multilevel --concepts scripted --episodes 100 --seed 0 \
-      --json runs/eval.json [--selector-checkpoint runs/selector/dqn.npz]
+      --json runs/eval.json [--selector-checkpoint runs/selector/dqn.npz] \
+      [--grasp-checkpoint runs/grasp-selector/dqn.npz]
 
 Prints a summary and writes JSON with `episodes`, `successes`, `success_rate`, `env_steps`, `failures`
 (counts by reason), per-concept activation counts and steps, and decisions per selector. Selectors act
-by their fixed rules unless a DQN checkpoint for the root is given.
+by their fixed rules unless a `train_selector` DQN checkpoint is given for them (the root's, and in the
+multilevel network Grasp's).
 """
 
 import argparse
@@ -14,6 +16,7 @@ import time
 
 import tqdm
 
+from agents import checkpointing
 from cnrl_suite import classical
 from cnrl_suite import hierarchy
 from cnrl_suite import library
@@ -22,13 +25,34 @@ import tasks
 from tasks.shared.concept import Outcome
 
 
-def root_policy_from_checkpoint(path, network_name, concept_source, invalid_child):
-    """The greedy DQN policy of a `train_selector` checkpoint, for the root of `network_name`."""
+def selector_policy_from_checkpoint(path, network_name, concept_source, invalid_child,
+                                    selector=library.ROOT):
+    """The greedy DQN policy of a `train_selector` checkpoint, for `selector` of `network_name`."""
     from agents.dqn import agent as dqn_agent  # pylint: disable=g-import-not-at-top
     from cnrl_suite import learned  # pylint: disable=g-import-not-at-top
+    library.policy_keyword(network_name, selector)  # Names a selector the network lacks.
     network = library.build(network_name, concept_source, invalid_child=invalid_child)
-    spec_env = hierarchy.SelectorEnvironment(hierarchy.HierarchicalLoop(network, keep_trace=False))
+    spec_env = hierarchy.SelectorEnvironment(hierarchy.HierarchicalLoop(network, keep_trace=False), selector)
     return learned.DQNSelectorPolicy(dqn_agent.DQN.from_checkpoint(path, spec_env))
+
+
+def selector_policies(checkpoints, network_name, concept_source, invalid_child) -> dict:
+    """`library.build` keyword arguments that give each selector in `checkpoints` ({name: path}) its
+    trained policy; selectors left out keep their fixed rules."""
+    return {library.policy_keyword(network_name, selector): selector_policy_from_checkpoint(
+        path, network_name, concept_source, invalid_child, selector)
+        for selector, path in checkpoints.items() if path}
+
+
+def add_checkpoint_arguments(parser):
+    parser.add_argument('--selector-checkpoint', default=None,
+                        help="a train_selector DQN checkpoint for the root (default: the root's rule)")
+    parser.add_argument('--grasp-checkpoint', default=None,
+                        help="multilevel: a train_selector DQN checkpoint for Grasp (default: its rule)")
+
+
+def checkpoints_from_arguments(args) -> dict:
+    return {library.ROOT: args.selector_checkpoint, library.GRASP: args.grasp_checkpoint}
 
 
 def _failure_cause(terminations, selectors) -> str:
@@ -39,10 +63,10 @@ def _failure_cause(terminations, selectors) -> str:
     return 'no control concept failed'
 
 
-def evaluate(network_name, concept_source, episodes, seed, root_policy=None, invalid_child='mask',
+def evaluate(network_name, concept_source, episodes, seed, policies=None, invalid_child='mask',
              progress=True):
-    kwargs = {} if root_policy is None else {'root_policy': root_policy}
-    network = library.build(network_name, concept_source, invalid_child=invalid_child, **kwargs)
+    """`policies`: `library.build` keyword arguments for trained selectors (`selector_policies`)."""
+    network = library.build(network_name, concept_source, invalid_child=invalid_child, **(policies or {}))
     loop = hierarchy.HierarchicalLoop(network, tasks.load('grasp_and_stack', seed=seed), keep_trace=False)
     selectors = {s.name for s in network.selectors}
     failures, causes = collections.Counter(), collections.Counter()
@@ -77,19 +101,22 @@ def main(argv=None):
     parser.add_argument('--episodes', type=int, default=100)
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--invalid-child', choices=('mask', 'noop'), default='mask')
-    parser.add_argument('--selector-checkpoint', default=None, help='DQN checkpoint for the root')
+    add_checkpoint_arguments(parser)
     parser.add_argument('--json', default=None)
     parser.add_argument('--no-progress', action='store_true')
     args = parser.parse_args(argv)
     if args.episodes <= 0:
         parser.error('--episodes must be positive')
-    policy = None
-    if args.selector_checkpoint:
-        policy = root_policy_from_checkpoint(args.selector_checkpoint, args.network, args.concepts,
-                                             args.invalid_child)
-    result = evaluate(args.network, args.concepts, args.episodes, args.seed, policy, args.invalid_child,
+    checkpoints = checkpoints_from_arguments(args)
+    try:
+        policies = selector_policies(checkpoints, args.network, args.concepts, args.invalid_child)
+    except (ValueError, checkpointing.CheckpointError) as e:
+        parser.error(str(e))
+    result = evaluate(args.network, args.concepts, args.episodes, args.seed, policies, args.invalid_child,
                       progress=not args.no_progress)
     result['root_policy'] = args.selector_checkpoint or 'rule'
+    if args.network == 'multilevel':
+        result['grasp_policy'] = args.grasp_checkpoint or 'rule'
     print(f'{result["successes"]}/{result["episodes"]} succeeded ({100 * result["success_rate"]:.1f}%), '
           f'{result["env_steps"]} env steps, {result["steps_per_second"]:.0f} steps/s, '
           f'{result["ik_solves_per_episode"]:.1f} IK solves per episode')

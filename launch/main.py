@@ -1,11 +1,12 @@
-"""The main job: train the two-level selector, evaluate it, record an episode, benchmark, render.
+"""The main job: train the two-level network's selectors, evaluate, record an episode, benchmark, render.
 
-  python -m launch.main [--out outputs] [--concepts scripted|learned]
+  python -m launch.main [--out outputs] [--concepts scripted|learned] [--max-env-steps N]
 
-On a fresh 2-core machine this takes a few minutes. It trains the multilevel network's root selector
-with DQN over frozen children (the paper's no-op variant for children chosen outside their validity
-region), evaluates the trained network on 100 randomized episodes (masking such children, as a
-deployed network does), records one episode as a rerun
+On a fresh 2-core machine this takes a few minutes. As the paper did, it trains each selector after its
+children, with DQN over frozen children (the paper's no-op variant for children chosen outside their
+validity region): first the multilevel network's Grasp selector over Orient and Lift, then the root
+over Staging-1, the trained Grasp, Staging-2 and Stack. It evaluates the trained network on 100
+randomized episodes (masking such children, as a deployed network does), records one episode as a rerun
 timeline, benchmarks every task against the raw MuJoCo ceiling and renders each task's start state;
 then it says where each output is. Concepts default to the learned ones shipped in `assets/weights/`
 (the scripted ones if any of Orient, Lift and Stack is missing there).
@@ -19,10 +20,17 @@ import sys
 os.environ.setdefault('MUJOCO_GL', 'egl')
 
 from cnrl_suite import learned  # pylint: disable=g-import-not-at-top
+from cnrl_suite import library  # pylint: disable=g-import-not-at-top
 from launch import evaluate  # pylint: disable=g-import-not-at-top
 from launch import record  # pylint: disable=g-import-not-at-top
 from launch import render_frames  # pylint: disable=g-import-not-at-top
 from launch import train_selector  # pylint: disable=g-import-not-at-top
+
+
+# Grasp decides about twice an episode: DQN's warm-up, exploration decay and target updates scaled to
+# the ~800 decisions of a 22,000-transition run (train_selector's docstring).
+GRASP_DQN_FLAGS = ('--dqn', 'learning_starts=100', '--dqn', 'epsilon_decay_steps=500',
+                   '--dqn', 'target_update_period=100')
 
 
 def _default_concepts():
@@ -31,41 +39,48 @@ def _default_concepts():
     return 'learned' if shipped else 'scripted'
 
 
-def main():
+def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--out', default='outputs')
     parser.add_argument('--concepts', choices=('scripted', 'learned', 'mixed'), default=None)
     parser.add_argument('--max-env-steps', type=int, default=22_000)
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--bench-steps', type=int, default=3000)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     concepts = args.concepts or _default_concepts()
     out = args.out
     os.makedirs(out, exist_ok=True)
-    selector_dir = os.path.join(out, 'selector')
-    print(f'1/5 training the multilevel selector over {concepts} concepts ({args.max_env_steps} transitions)')
-    train_selector.main(['--network', 'multilevel', '--concepts', concepts,
-                         '--max-env-steps', str(args.max_env_steps), '--seed', str(args.seed),
-                         '--out', selector_dir])
-    print('2/5 evaluating the trained network on 100 episodes')
+    grasp_dir, selector_dir = os.path.join(out, 'grasp_selector'), os.path.join(out, 'selector')
+    common = ['--network', 'multilevel', '--concepts', concepts, '--max-env-steps', str(args.max_env_steps),
+              '--seed', str(args.seed)]
+    print(f'1/6 training the Grasp selector over {concepts} Orient and Lift ({args.max_env_steps} '
+          'transitions)')
+    train_selector.main(common + ['--selector', library.GRASP, *GRASP_DQN_FLAGS, '--out', grasp_dir])
+    grasp_checkpoint = os.path.join(grasp_dir, 'dqn.npz')
+    print(f'2/6 training the root selector over it ({args.max_env_steps} transitions)')
+    train_selector.main(common + ['--grasp-checkpoint', grasp_checkpoint, '--out', selector_dir])
+    print('3/6 evaluating the trained network on 100 episodes')
     evaluation_json = os.path.join(out, 'evaluation.json')
     checkpoint = os.path.join(selector_dir, 'dqn.npz')
     evaluate.main(['--network', 'multilevel', '--concepts', concepts, '--invalid-child', 'mask',
                    '--episodes', '100', '--seed', str(args.seed + 1), '--selector-checkpoint', checkpoint,
-                   '--json', evaluation_json])
-    print('3/5 recording one episode')
+                   '--grasp-checkpoint', grasp_checkpoint, '--json', evaluation_json, '--no-progress'])
+    print('4/6 recording one episode')
     recording = os.path.join(out, 'episode.rrd')
-    policy = evaluate.root_policy_from_checkpoint(checkpoint, 'multilevel', concepts, 'mask')
-    record.record('multilevel', concepts, args.seed + 2, recording, root_policy=policy)
-    print('4/5 benchmarking the environments')
+    policies = evaluate.selector_policies({library.ROOT: checkpoint, library.GRASP: grasp_checkpoint},
+                                          'multilevel', concepts, 'mask')
+    record.record('multilevel', concepts, args.seed + 2, recording, policies=policies)
+    print('5/6 benchmarking the environments')
     bench_json = os.path.join(out, 'bench_env.json')
     subprocess.run([sys.executable, '-m', 'launch.bench_env', '--steps', str(args.bench_steps),
                     '--json', bench_json], check=True)
-    print('5/5 rendering start frames')
+    print('6/6 rendering start frames')
     frames = render_frames.render_start_frames(os.path.join(out, 'frames'))
     print('\noutputs:')
-    print(f'  learning curve:   {os.path.join(selector_dir, "learning_curve.png")}')
-    print(f'  training result:  {os.path.join(selector_dir, "result.json")}')
+    print(f'  learning curves:  {os.path.join(selector_dir, "learning_curve.png")} (root), '
+          f'{os.path.join(grasp_dir, "learning_curve.png")} (Grasp)')
+    print(f'  training results: {os.path.join(selector_dir, "result.json")}, '
+          f'{os.path.join(grasp_dir, "result.json")}')
     print(f'  evaluation:       {evaluation_json}')
     print(f'  rerun recording:  {recording}  (open with `rerun {recording}`)')
     print(f'  benchmark:        {bench_json}')

@@ -77,7 +77,8 @@ def main(argv=None):
     axes[0].axhline(0.95, color='gray', linestyle='--', linewidth=1, label='95% success')
     axes[0].axvline(22_000, color='red', linestyle=':', linewidth=1, label="paper's 22,000")
     axes[0].legend(loc='lower right')
-    figure.suptitle(args.label or runs[0][2]['network'] + ' selector (DQN)')
+    selector = runs[0][2].get('selector', 'grasp_and_stack')  # Runs before --selector trained the root.
+    figure.suptitle(args.label or f"{runs[0][2]['network']} network, {selector} selector (DQN)")
     figure.tight_layout()
     figure.savefig(os.path.join(args.out, 'selector_curve.png'), dpi=100)
     plt.close(figure)
@@ -87,7 +88,7 @@ def main(argv=None):
                      env_steps=r[2]['env_steps'], decisions=r[2]['decisions']) for r in runs]
     reached = [s for s in per_seed if s['env_steps_to_95'] is not None]
     summary = dict(
-        network=runs[0][2]['network'], concepts=runs[0][2]['concepts'], seeds=len(runs),
+        network=runs[0][2]['network'], selector=selector, concepts=runs[0][2]['concepts'], seeds=len(runs),
         seeds_reaching_95=len(reached),
         mean_env_steps_to_95=statistics.mean(s['env_steps_to_95'] for s in reached) if reached else None,
         mean_decisions_to_95=statistics.mean(s['decisions_to_95'] for s in reached) if reached else None,

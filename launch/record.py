@@ -3,6 +3,7 @@
   python -m launch.record --network multilevel --concepts scripted --seed 0 --out episode.rrd
   python -m launch.record ... --spawn        # also open the rerun viewer
   python -m launch.record ... --serve        # also serve the recording over gRPC
+  python -m launch.record ... --selector-checkpoint runs/selector/dqn.npz   # a trained root selector
 
 Each environment step is on the `step` and `sim_time` timelines with the active concept path at every
 level, each concept's activation, every selector's decisions with scores and masks, rewards,
@@ -12,17 +13,21 @@ terminations and reasons, and the 3D scene; scrub it in the viewer to see which 
 import argparse
 import os
 
+from agents import checkpointing
 from cnrl_suite import hierarchy
 from cnrl_suite import library
 from cnrl_suite import timeline
+from launch import evaluate
 import tasks
 
 
 def record(network_name, concept_source, seed, out, episodes=1, spawn=False, serve=False,
-           root_policy=None, invalid_child='mask'):
-    """Runs `episodes` episodes into `out`; returns the loop (its trace is the last episode's)."""
-    kwargs = {} if root_policy is None else {'root_policy': root_policy}
-    network = library.build(network_name, concept_source, invalid_child=invalid_child, **kwargs)
+           policies=None, invalid_child='mask'):
+    """Runs `episodes` episodes into `out`; returns the loop (its trace is the last episode's).
+
+    `policies`: `library.build` keyword arguments for trained selectors (`evaluate.selector_policies`).
+    """
+    network = library.build(network_name, concept_source, invalid_child=invalid_child, **(policies or {}))
     environment = tasks.load('grasp_and_stack', seed=seed)
     logger = timeline.RerunTimeline(network, environment, path=out, spawn=spawn, serve=serve,
                                     recording_name=f'{network_name}-{concept_source}-seed{seed}')
@@ -41,11 +46,17 @@ def main(argv=None):
     parser.add_argument('--out', required=True, help='the .rrd file to write')
     parser.add_argument('--spawn', action='store_true', help='also spawn the rerun viewer')
     parser.add_argument('--serve', action='store_true', help='also serve the recording over gRPC')
+    evaluate.add_checkpoint_arguments(parser)
     args = parser.parse_args(argv)
+    try:
+        policies = evaluate.selector_policies(evaluate.checkpoints_from_arguments(args), args.network,
+                                              args.concepts, 'mask')
+    except (ValueError, checkpointing.CheckpointError) as e:
+        parser.error(str(e))
     directory = os.path.dirname(os.path.abspath(args.out))
     os.makedirs(directory, exist_ok=True)
     _, summaries = record(args.network, args.concepts, args.seed, args.out, args.episodes, args.spawn,
-                          args.serve)
+                          args.serve, policies)
     for i, summary in enumerate(summaries):
         print(f'episode {i}: {summary.outcome.value} in {summary.env_steps} steps, '
               f'activations {summary.activations}')

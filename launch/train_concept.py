@@ -34,6 +34,7 @@ from agents.trpo import config as trpo_config
 from launch import common
 import tasks
 from tasks.shared import concept as concept_module
+from tasks.shared import configs
 
 CONCEPTS = ('orient', 'lift', 'stack')
 TRAINABLE = CONCEPTS + ('grasp_and_stack',)  # The full task: the monolithic baseline.
@@ -82,10 +83,7 @@ def main(argv=None):
         overrides = common.parse_overrides(args.set)
         tasks.make_config(args.concept, **overrides)
         trpo_overrides = common.parse_overrides(args.trpo)
-        unknown = sorted(set(trpo_overrides) - {f.name for f in dataclasses.fields(trpo_config.TRPOConfig)})
-        if unknown:
-            raise ValueError(f'unknown TRPOConfig fields {unknown}')
-        config = trpo_config.TRPOConfig(**trpo_overrides)
+        config = configs.with_overrides(trpo_config.TRPOConfig, trpo_overrides)
     except (argparse.ArgumentTypeError, ValueError, TypeError) as e:
         parser.error(str(e))
     os.makedirs(args.out, exist_ok=True)

@@ -1,17 +1,32 @@
-"""Trains a concept network's root selector with DQN over frozen children, through the hierarchical loop.
+"""Trains a concept network's selector with DQN over frozen children, through the hierarchical loop.
 
   python -m launch.train_selector --network multilevel --concepts scripted \
       --max-env-steps 22000 --seed 0 --out runs/selector --json runs/selector/result.json
 
 As in the paper, every 50 training episodes the greedy policy is evaluated on 10 episodes. Training uses
 the paper's no-op variant for children chosen outside their validity region (`--invalid-child noop`,
-the default: the selector learns from those choices what each child's region is) or masks; evaluation,
+the default: the selector learns from those choices what each child's region is) or masks; the other
+selectors, frozen, mask such children as deployed ones do; evaluation,
 like deployment, masks such children out unless `--eval-invalid-child noop`. The x-axis is
 training transitions (environment steps of training episodes only); evaluation transitions are counted
 apart. Outputs in OUT: `metrics.csv`, `learning_curve.png`, `dqn.npz` (the checkpoint) and
 `progress.json`; a killed run started again with the same OUT resumes from its last evaluation. The
 JSON holds `env_steps_to_95` and `decisions_to_95` (the first evaluation at 95% success or better, null
 if none), `env_steps`, `decisions`, `final_success_rate` and the agent's share of wall time.
+
+The paper trained each selector after its children, so the multilevel network's Grasp comes first:
+
+  python -m launch.train_selector --network multilevel --concepts learned --selector grasp \
+      --max-env-steps 22000 --seed 0 --out runs/grasp-selector
+  python -m launch.train_selector --network multilevel --concepts learned \
+      --grasp-checkpoint runs/grasp-selector/dqn.npz --seed 0 --out runs/selector
+
+Training Grasp, the root acts by its rule; every environment step of those episodes counts as a
+transition, and the success rate is the share of Grasp's activations that lifted the prism (the task's
+success rate is recorded beside it). Grasp decides about twice per episode, so 22,000 transitions give
+it some 800 decisions, fewer than DQN's paper settings wait before learning (1,000) and decay
+exploration over (10,000): `--dqn learning_starts=100 --dqn epsilon_decay_steps=500 --dqn
+target_update_period=100` scales them to that budget. `--dqn FIELD=VALUE` is part of the run's settings.
 """
 
 import argparse
@@ -21,13 +36,17 @@ import time
 
 import tqdm
 
+from agents import checkpointing
 from agents.dqn import agent as dqn_agent
 from agents.dqn import config as dqn_config
 from cnrl_suite import hierarchy
 from cnrl_suite import learned
 from cnrl_suite import library
 from launch import common
+from launch import evaluate as evaluate_module
 import tasks
+from tasks.shared import configs
+from tasks.shared.concept import Outcome
 
 EVAL_EVERY_EPISODES = 50  # Paper: ten test episodes for every 50 training episodes.
 EVAL_EPISODES = 10
@@ -35,16 +54,29 @@ SUCCESS_TARGET = 0.95
 _EVAL_SEED_OFFSET = 10_000  # Evaluation episodes draw their starts from a separate seed.
 
 
-def evaluate(network_name, concept_source, invalid_child, policy, seed, episodes):
-    """Greedy episodes of the network with `policy` at its root: (success rate, mean return, steps)."""
-    network = library.build(network_name, concept_source, root_policy=policy, invalid_child=invalid_child)
+def evaluate(network_name, concept_source, invalid_child, policies, selector, seed, episodes):
+    """Greedy episodes of the network with `policies` (`library.build` keyword arguments) on its
+    selectors: (the share of `selector`'s activations that succeeded, the task's success rate, mean
+    return, steps). For the root the two rates are the same."""
+    network = library.build(network_name, concept_source, invalid_child=invalid_child, **policies)
     loop = hierarchy.HierarchicalLoop(network, tasks.load('grasp_and_stack', seed=seed), keep_trace=False)
-    successes, returns = 0, 0.0
+    successes, returns, activations, activation_successes = 0, 0.0, 0, 0
     for _ in range(episodes):
         summary = loop.run_episode()
         successes += summary.success
         returns += summary.episode_return
-    return successes / episodes, returns / episodes, loop.env_steps
+        ends = [t for t in loop.last_terminations if t.concept == selector]  # One advance: the episode.
+        activations += len(ends)
+        activation_successes += sum(t.reason is Outcome.SUCCESS for t in ends)
+    return (activation_successes / max(activations, 1), successes / episodes, returns / episodes,
+            loop.env_steps)
+
+
+def _curves(evaluations, selector):
+    curves = {f'{selector} success rate (evaluation)': [e['success_rate'] for e in evaluations]}
+    if selector != library.ROOT:
+        curves['task success rate (evaluation)'] = [e.get('task_success_rate') for e in evaluations]
+    return curves
 
 
 def run_training_episode(environment, agent):
@@ -76,23 +108,51 @@ def main(argv=None):
                              'a deployed network masks them out by default')
     parser.add_argument('--stop-at-target', action='store_true',
                         help='stop at the first evaluation that reaches 95%% success')
+    parser.add_argument('--selector', default=library.ROOT,
+                        help=f'the selector to train (default the root, {library.ROOT}; in the '
+                             f'multilevel network also {library.GRASP}); the others act by their rules '
+                             'or checkpoints')
+    parser.add_argument('--grasp-checkpoint', default=None,
+                        help='multilevel, training the root: a trained Grasp selector (train_selector '
+                             '--selector grasp), frozen, as the paper trained each selector after its '
+                             'children')
+    parser.add_argument('--dqn', action='append', default=[], metavar='KEY=VALUE',
+                        help='override a DQNConfig field (repeatable), e.g. learning_starts=200')
     parser.add_argument('--no-progress', action='store_true')
     args = parser.parse_args(argv)
     if args.max_env_steps <= 0:
         parser.error('--max-env-steps must be positive')
+    try:
+        dqn_overrides = common.parse_overrides(args.dqn)
+        config = configs.with_overrides(dqn_config.DQNConfig, dqn_overrides)
+        library.policy_keyword(args.network, args.selector)
+        if args.grasp_checkpoint and args.selector == library.GRASP:
+            raise ValueError('--grasp-checkpoint gives a trained Grasp to the root; it cannot also be '
+                             'the selector being trained')
+        frozen = evaluate_module.selector_policies({library.GRASP: args.grasp_checkpoint}, args.network,
+                                                   args.concepts, 'mask')
+    except (argparse.ArgumentTypeError, ValueError, TypeError, checkpointing.CheckpointError) as e:
+        parser.error(str(e))
     os.makedirs(args.out, exist_ok=True)
     json_path = args.json or os.path.join(args.out, 'result.json')
     checkpoint = os.path.join(args.out, 'dqn.npz')
     progress_path = os.path.join(args.out, 'progress.json')
     settings = dict(network=args.network, concepts=args.concepts, invalid_child=args.invalid_child,
                     eval_invalid_child=args.eval_invalid_child, seed=args.seed)
+    if args.selector != library.ROOT:  # Only where they differ from the default, so that runs from
+        settings['selector'] = args.selector  # before these options resume.
+    if args.grasp_checkpoint:
+        settings['grasp_checkpoint'] = os.path.abspath(args.grasp_checkpoint)
+    if dqn_overrides:
+        settings['dqn_overrides'] = dqn_overrides
 
-    # Selectors other than the root keep their fixed rules.
-    network = library.build(args.network, args.concepts, invalid_child=args.invalid_child)
+    # Selectors other than the one trained keep their fixed rules, or the frozen checkpoint given, and
+    # act as deployed, masking children outside their regions; only the trained one may pick those.
+    network = library.build(args.network, args.concepts, invalid_child={args.selector: args.invalid_child},
+                            **frozen)
     loop = hierarchy.HierarchicalLoop(network, tasks.load('grasp_and_stack', seed=args.seed),
                                       keep_trace=False)
-    environment = hierarchy.SelectorEnvironment(loop)
-    config = dqn_config.DQNConfig()
+    environment = hierarchy.SelectorEnvironment(loop, args.selector)
     agent = dqn_agent.DQN(environment, config, seed=args.seed)
     policy = learned.DQNSelectorPolicy(agent)
     progress = dict(settings=settings, episodes=0, env_steps=0, decisions=0, eval_env_steps=0,
@@ -105,20 +165,22 @@ def main(argv=None):
         agent.restore(checkpoint)
         progress = stored
         loop.env_steps = progress['env_steps']
-        loop.decisions[network.root] = progress['decisions']
+        loop.decisions[args.selector] = progress['decisions']
         print(f'resuming from {checkpoint}: {progress["episodes"]} episodes, {progress["env_steps"]} '
               f'transitions')
 
     def record_evaluation():
         policy.refresh()
         start = time.perf_counter()
-        rate, mean_return, steps = evaluate(args.network, args.concepts, args.eval_invalid_child, policy,
-                                            args.seed + _EVAL_SEED_OFFSET + progress['episodes'],
-                                            args.eval_episodes)
+        policies = dict(frozen, **{library.policy_keyword(args.network, args.selector): policy})
+        rate, task_rate, mean_return, steps = evaluate(
+            args.network, args.concepts, args.eval_invalid_child, policies, args.selector,
+            args.seed + _EVAL_SEED_OFFSET + progress['episodes'], args.eval_episodes)
         progress['eval_env_steps'] += steps
         progress['evaluations'].append(dict(
             episodes=progress['episodes'], env_steps=progress['env_steps'],
-            decisions=progress['decisions'], success_rate=rate, mean_return=mean_return,
+            decisions=progress['decisions'], success_rate=rate, task_success_rate=task_rate,
+            mean_return=mean_return,
             epsilon=agent.epsilon(), eval_seconds=time.perf_counter() - start))
         agent.save(checkpoint)
         common.write_json_atomically(progress_path, progress)
@@ -126,7 +188,7 @@ def main(argv=None):
         return rate
 
     bar = tqdm.tqdm(total=args.max_env_steps, initial=min(progress['env_steps'], args.max_env_steps),
-                    unit='step', desc=f'{args.network} selector', disable=args.no_progress)
+                    unit='step', desc=f'{args.network} {args.selector} selector', disable=args.no_progress)
     start = time.perf_counter()
     agent_before = sum(agent.timing.values())
     reached = any(e['success_rate'] >= SUCCESS_TARGET for e in progress['evaluations'])
@@ -135,7 +197,7 @@ def main(argv=None):
         progress['episodes'] += 1
         bar.update(loop.env_steps - progress['env_steps'])
         progress['env_steps'] = loop.env_steps
-        progress['decisions'] = loop.decisions[network.root]
+        progress['decisions'] = loop.decisions[args.selector]
         if progress['episodes'] % args.eval_every == 0:
             progress['agent_seconds'] += sum(agent.timing.values()) - agent_before
             agent_before = sum(agent.timing.values())
@@ -153,16 +215,18 @@ def main(argv=None):
     evaluations = progress['evaluations']
     first = next((e for e in evaluations if e['success_rate'] >= SUCCESS_TARGET), None)
     result = dict(
-        **settings, env_steps_to_95=first and first['env_steps'], decisions_to_95=first and first['decisions'],
+        settings, selector=args.selector, env_steps_to_95=first and first['env_steps'],
+        decisions_to_95=first and first['decisions'],
         env_steps=progress['env_steps'], decisions=progress['decisions'], episodes=progress['episodes'],
         eval_env_steps=progress['eval_env_steps'], final_success_rate=evaluations[-1]['success_rate'],
+        final_task_success_rate=evaluations[-1].get('task_success_rate'),
         agent_share_of_wall_time=progress['agent_seconds'] / max(progress['wall_seconds'], 1e-9),
         wall_seconds=progress['wall_seconds'], dqn_config=dataclasses.asdict(config))
     common.write_json_atomically(json_path, result)
     common.plot_curve(os.path.join(args.out, 'learning_curve.png'),
                       [e['env_steps'] for e in evaluations],
-                      {'evaluation success rate': [e['success_rate'] for e in evaluations]},
-                      'training transitions', f'{args.network} selector (DQN), seed {args.seed}')
+                      _curves(evaluations, args.selector),
+                      'training transitions', f'{args.network} {args.selector} selector (DQN), seed {args.seed}')
     print(f'env_steps_to_95={result["env_steps_to_95"]} decisions_to_95={result["decisions_to_95"]} '
           f'final_success_rate={result["final_success_rate"]:.2f} env_steps={result["env_steps"]} '
           f'decisions={result["decisions"]} eval_env_steps={result["eval_env_steps"]}')

@@ -1,12 +1,11 @@
 """The JACO grasp-and-stack tasks as dm_env benchmarks: `tasks.load('orient', seed=0)`."""
 
-import dataclasses
-
 from tasks import grasp_and_stack
 from tasks import lift
 from tasks import orient
 from tasks import stack
 from tasks.shared import concept_task
+from tasks.shared import configs
 from tasks.shared import environment
 from tasks.shared import world as world_module
 from tasks.shared.concept import Outcome  # Re-exported: `tasks.Outcome`.  # pylint: disable=unused-import
@@ -26,13 +25,7 @@ def make_config(name: str, **overrides):
     """The frozen config of task `name` with `overrides` applied, rejecting unknown names and fields."""
     if name not in _REGISTRY:
         raise ValueError(f'unknown task {name!r}; valid tasks are {", ".join(TASKS)}')
-    config_class = _REGISTRY[name][0]
-    fields = {f.name for f in dataclasses.fields(config_class)}
-    unknown = sorted(set(overrides) - fields)
-    if unknown:
-        raise ValueError(f'unknown {config_class.__name__} fields {unknown}; valid fields are '
-                         f'{sorted(fields)}')
-    return config_class(**overrides)
+    return configs.with_overrides(_REGISTRY[name][0], overrides)
 
 
 def make_definition(name: str, **overrides):

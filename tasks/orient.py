@@ -40,6 +40,10 @@ class OrientConfig:
     start_yaw_range: float = 0.1  # Hand yaw about world z at the start, +-rad. Choice.
     start_joint_speed: float = 0.3  # Std of the arm joints' start velocities, rad/s: Staging-1 hands
     # over moving, as Staging-2 does (measured 0.5-1.3 rad/s there). Choice.
+    # Choice, off by default (Table 1 as we read it): also observe the finger line's signed yaw and
+    # pitch against the grasp axis, in degrees / 90. Table 1's angles are unsigned, so they do not say
+    # which way to turn the wrist; a policy must work that out from the joint angles and the quaternion.
+    signed_finger_line: bool = False
 
     def __post_init__(self):
         geometry.axis_indices(self.grasp_axes)
@@ -70,20 +74,27 @@ class OrientConcept(concept.ConceptDefinition):
         return geometry.line_axis_angles(line, world.prism_xmat)
 
     def feature_sizes(self):
-        return collections.OrderedDict(arm_joint_sin_cos=12, arm_joint_vel=6, prism_pose=7,
-                                       finger_line_angles=3, pinch_to_goal_distance=1, pinch_to_goal=3)
+        sizes = collections.OrderedDict(arm_joint_sin_cos=12, arm_joint_vel=6, prism_pose=7,
+                                        finger_line_angles=3, pinch_to_goal_distance=1, pinch_to_goal=3)
+        if self.config.signed_finger_line:
+            sizes['finger_line_yaw_pitch'] = 2
+        return sizes
 
     def features(self, world, context):
         del context  # Unused.
         arm = slice(0, constants.NUM_ARM_JOINTS)
         to_goal = self.goal(world) - world.pinch_pos
-        return collections.OrderedDict(
+        features = collections.OrderedDict(
             arm_joint_sin_cos=concept.joint_sin_cos(world.joint_pos[arm]),
             arm_joint_vel=world.joint_vel[arm].copy(),
             prism_pose=np.concatenate([world.prism_pos, world.prism_quat]),
             finger_line_angles=self._angles(world) / 90.0,
             pinch_to_goal_distance=np.array([np.sqrt(to_goal @ to_goal)]),
             pinch_to_goal=to_goal)
+        if self.config.signed_finger_line:
+            features['finger_line_yaw_pitch'] = geometry.signed_line_orientation(
+                geometry.finger_line(world.pinch_xmat), world.prism_xmat, self._axes) / 90.0
+        return features
 
     def errors(self, world):
         """(distance to the goal, theta_xy, theta_z) of the current state."""

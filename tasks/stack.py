@@ -38,10 +38,14 @@ class StackConfig:
     start_height: float = 0.05  # In metres. Choice.
     start_range: float = 0.02  # Radius of that working area, in metres (Staging-2's tolerance). Choice.
     start_yaw_range: float = 0.5  # Prism yaw about the cube's, +-rad. Choice.
-    # The prism in the hand as Lift leaves it (measured in the two-level network: finger 2 open, the
-    # prism's centre 0-2.5 cm below the pinch point, turned 8-30 degrees about the finger line).
+    start_tilt: float = 0.0  # Largest tilt of the hand from pointing down, rad. Choice.
     start_joint_speed: float = 0.3  # Std of the arm joints' start velocities (Staging-2 hands over at
-    # 0.5-1.3 rad/s), rad/s.
+    # 0.2-1.5 rad/s), rad/s.
+    # The prism in the hand as Lift leaves it (measured in the two-level network: finger 2 open, the
+    # prism's centre 0.7-2 cm below the pinch point, turned up to 28 degrees about the finger line, 45
+    # at the extremes). `python -m launch.handoffs --concept stack` compares these starts with the
+    # network's hand-offs; starts widened to cover all of those (yaw +-45 degrees, tilt 5, joint speed
+    # 0.4, drop 1.6 cm, pivot 40) trained more slowly and did not help the network (README).
     num_grasps: int = 4  # Grasps formed at the first reset, pinch points spread over grasp_heights.
     grasp_heights: tuple = (0.0, 0.015)  # Pinch point above the prism's centre when closing, metres.
     grasp_slide_range: float = 0.006  # Prism slid along its long axis in the grip, +-metres.
@@ -193,8 +197,11 @@ class ReferenceGrasps:
         return (state.joint_pos[constants.NUM_ARM_JOINTS:].copy(),
                 pinch_rotation.T @ (state.prism_pos - state.pinch_pos), prism_quat_in_pinch)
 
-    def place(self, physics, world, poser, random_state, prism_centre, prism_yaw):
-        """Puts the hand around the prism so that the prism's centre is at `prism_centre`, yaw `prism_yaw`."""
+    def place(self, physics, world, poser, random_state, prism_centre, prism_yaw, tilt=0.0):
+        """Puts the hand around the prism so that the prism's centre is at `prism_centre`, yaw `prism_yaw`.
+
+        The hand is tilted from pointing down by up to `tilt` radians, the prism with it.
+        """
         finger_qpos, prism_pos_in_pinch, prism_quat_in_pinch = self.grasps[
             random_state.randint(len(self.grasps))]
         prism_axes = np.empty(9)
@@ -213,6 +220,8 @@ class ReferenceGrasps:
         pivoted = np.empty(4)
         mujoco.mju_mulQuat(pivoted, pivot, prism_quat_in_pinch)
         pinch_quat = initializers.pinch_down_quat(prism_yaw)
+        if tilt:  # Untilted starts draw no tilt, so that they stay as they were before the option.
+            pinch_quat = initializers.tilted(pinch_quat, random_state, tilt)
         pinch_rotation = np.empty(9)
         mujoco.mju_quat2Mat(pinch_rotation, pinch_quat)
         pinch = prism_centre - pinch_rotation.reshape(3, 3) @ prism_pos_in_pinch
@@ -243,7 +252,7 @@ def start_state(config: StackConfig):
         prism_centre = (cube_top + np.array([0., 0., config.start_height + constants.PRISM_HALF_SIZE[2]])
                         + initializers.uniform_in_ball(random_state, config.start_range))
         prism_yaw = cube[2] + random_state.uniform(-1, 1) * config.start_yaw_range
-        grasp.place(physics, world, poser, random_state, prism_centre, prism_yaw)
+        grasp.place(physics, world, poser, random_state, prism_centre, prism_yaw, config.start_tilt)
         initializers.settle(physics, world, definition.hard_coded_velocities(),
                             num_steps=initializers.SETTLE_STEPS)
         initializers.add_joint_velocity_noise(physics, world, random_state, config.start_joint_speed)

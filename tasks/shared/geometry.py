@@ -36,6 +36,32 @@ def line_axis_angles(line: np.ndarray, xmat: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.minimum(cosines, 1.0)))
 
 
+def signed_line_orientation(line: np.ndarray, xmat: np.ndarray, axes: tuple) -> np.ndarray:
+    """(yaw, pitch) in degrees of an undirected line against the nearest allowed axis of a frame.
+
+    yaw is the signed turn about the frame's z axis that would bring the line's projection onto that
+    axis, in (-90, 90] with one allowed axis and (-45, 45] with x and y; pitch is the signed elevation
+    of the line (taken pointing along the axis) out of the frame's xy plane. Unlike
+    `line_axis_angles`, the signs say which way to turn.
+
+    Args:
+      line: (3,) unit vector in the world frame.
+      xmat: (9,) the frame's rotation matrix, row-major, whose columns are its axes.
+      axes: allowed axis indices (0 for x, 1 for y), as `axis_indices` gives them.
+    """
+    local = line @ xmat.reshape(3, 3)
+    heading = np.degrees(np.arctan2(local[1], local[0]))
+    # The undirected line repeats every 180 degrees; the nearest allowed axis sets the yaw.
+    yaw, axis = min((((a * 90.0 - heading + 90.0) % 180.0 - 90.0, a) for a in axes),
+                    key=lambda turn: abs(turn[0]))
+    if yaw == -90.0:
+        yaw = 90.0
+    # Taken along the axis's positive direction, the line's elevation has a sign.
+    along = 1.0 if np.cos(np.radians(heading + yaw - axis * 90.0)) > 0 else -1.0
+    pitch = np.degrees(np.arcsin(np.clip(along * local[2], -1.0, 1.0)))
+    return np.array([yaw, pitch])
+
+
 def alignment_error(angles: np.ndarray, axes: tuple) -> tuple:
     """The paper's angular errors of the finger line, (theta_xy, theta_z), in degrees.
 

@@ -42,6 +42,16 @@ def test_the_papers_networks_build():
     assert ('grasp_and_stack', 'grasp', 'lift') in multilevel.paths()
 
 
+def test_invalid_child_treatment_per_selector():
+    both = library.build('multilevel', invalid_child='noop')
+    assert (both[library.ROOT].invalid_child, both['grasp'].invalid_child) == ('noop', 'noop')
+    grasp_only = library.build('multilevel', invalid_child={'grasp': 'noop'})
+    assert (grasp_only[library.ROOT].invalid_child, grasp_only['grasp'].invalid_child) == ('mask', 'noop')
+    assert library.policy_keyword('multilevel', 'grasp') == 'grasp_policy'
+    with pytest.raises(ValueError, match="the flat network has no selector 'grasp'"):
+        library.policy_keyword('flat', 'grasp')
+
+
 def test_unknown_network_and_source():
     with pytest.raises(ValueError, match="unknown network 'deep'.*flat, multilevel"):
         library.build('deep')

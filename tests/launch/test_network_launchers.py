@@ -1,4 +1,4 @@
-"""End-to-end smoke runs of evaluate, record and train_selector on tiny budgets, resume included."""
+"""End-to-end smoke runs of evaluate, record, handoffs and train_selector on tiny budgets, resume included."""
 
 import json
 import os
@@ -6,6 +6,8 @@ import signal
 import subprocess
 import sys
 import time
+
+import pytest
 
 _REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -39,6 +41,33 @@ def test_record_writes_a_recording(tmp_path):
                   '--out', str(out))
     assert out.stat().st_size > 10_000
     assert 'episode 0:' in result.stdout
+
+
+def test_handoffs_compares_network_and_task_starts(tmp_path):
+    out = tmp_path / 'handoffs.json'
+    result = _run('launch.handoffs', '--concept', 'stack', '--concepts', 'scripted', '--episodes', '2',
+                  '--task-episodes', '3', '--seed', '0', '--set', 'start_tilt=0.0', '--json', str(out))
+    assert 'stack task (3 starts)' in result.stdout
+    summary = json.loads(out.read_text())
+    assert summary['task_overrides'] == {'start_tilt': 0.0}
+    assert summary['activations'] == sum(summary['activation_endings'].values())
+    assert summary['activations'] >= summary['network_successes']  # Every success stacked once at least.
+    assert max(summary['task']['hand_tilt_deg']) < 0.1  # Untilted: the hand points straight down.
+    assert set(summary['task']) == set(summary['network_succeeded'] or summary['network_failed'])
+
+
+def test_handoffs_names_what_is_not_a_control_concept():
+    from launch import handoffs  # pylint: disable=g-import-not-at-top
+    with pytest.raises(ValueError, match="'grasp' is not a control concept of the multilevel network"):
+        handoffs.network_starts('grasp', 'multilevel', 'scripted', episodes=1, seed=0)
+
+
+def test_handoffs_rejects_unknown_config_fields():
+    result = subprocess.run(_command('launch.handoffs', '--concept', 'orient', '--network', 'multilevel',
+                                     '--concepts', 'scripted', '--set', 'nope=1'), cwd=_REPO,
+                            capture_output=True, text=True, timeout=600)
+    assert result.returncode != 0
+    assert "unknown OrientConfig fields ['nope']" in result.stderr
 
 
 def test_learned_concepts_without_weights_say_how_to_get_them(tmp_path):
@@ -89,3 +118,62 @@ def test_train_selector_resumes_after_a_kill(tmp_path):
     args[args.index('100000')] = '1'
     resumed = subprocess.run(args, cwd=_REPO, check=True, capture_output=True, text=True, timeout=600)
     assert f'resuming from {out / "dqn.npz"}: {killed_at} episodes' in resumed.stdout
+
+
+def test_grasp_selector_then_root_over_it_as_the_paper_trained_them(tmp_path):
+    grasp, root = tmp_path / 'grasp', tmp_path / 'root'
+    common = ('--network', 'multilevel', '--concepts', 'scripted', '--seed', '0', '--eval-every', '2',
+              '--eval-episodes', '2', '--max-env-steps', '300', '--no-progress')
+    _run('launch.train_selector', *common, '--selector', 'grasp', '--dqn', 'learning_starts=5',
+         '--out', str(grasp))
+    trained = json.loads((grasp / 'result.json').read_text())
+    assert trained['selector'] == 'grasp'
+    assert trained['dqn_overrides'] == {'learning_starts': 5}
+    assert trained['dqn_config']['learning_starts'] == 5
+    # Grasp decides once or twice per activation (Orient, then Lift), the root's rule once per stage.
+    assert 0 < trained['decisions'] < trained['env_steps']
+    evaluations = json.loads((grasp / 'progress.json').read_text())['evaluations']
+    assert all('task_success_rate' in e for e in evaluations)
+    _run('launch.train_selector', *common, '--grasp-checkpoint', str(grasp / 'dqn.npz'), '--out', str(root))
+    settings = json.loads((root / 'progress.json').read_text())['settings']
+    assert settings['grasp_checkpoint'] == str(grasp / 'dqn.npz')
+    out = tmp_path / 'eval.json'
+    _run('launch.evaluate', '--network', 'multilevel', '--concepts', 'scripted', '--episodes', '2',
+         '--selector-checkpoint', str(root / 'dqn.npz'), '--grasp-checkpoint', str(grasp / 'dqn.npz'),
+         '--json', str(out), '--no-progress')
+    summary = json.loads(out.read_text())
+    assert summary['grasp_policy'] == str(grasp / 'dqn.npz')
+    assert summary['decisions']['grasp'] >= 2
+    swapped = subprocess.run(_command('launch.evaluate', '--concepts', 'scripted', '--episodes', '1',
+                                      '--grasp-checkpoint', str(root / 'dqn.npz'), '--no-progress'),
+                             cwd=_REPO, capture_output=True, text=True, timeout=600)
+    assert swapped.returncode != 0
+    assert 'feature_size is 11, this agent has 13' in swapped.stderr  # The root's 11 features, Grasp's 13.
+
+
+def test_selector_checkpoints_are_checked_against_the_selector():
+    result = subprocess.run(_command('launch.train_selector', '--network', 'flat', '--selector', 'grasp',
+                                     '--out', 'unused'), cwd=_REPO, capture_output=True, text=True,
+                            timeout=600)
+    assert result.returncode != 0
+    assert "the flat network has no selector 'grasp'; its selectors are grasp_and_stack" in result.stderr
+    result = subprocess.run(_command('launch.train_selector', '--dqn', 'learning_start=5', '--out', 'unused'),
+                            cwd=_REPO, capture_output=True, text=True, timeout=600)
+    assert result.returncode != 0
+    assert "unknown DQNConfig fields ['learning_start']" in result.stderr
+
+
+def test_main_job_trains_both_selectors_and_says_where_its_outputs_are(tmp_path):
+    out = tmp_path / 'outputs'
+    result = _run('launch.main', '--out', str(out), '--concepts', 'scripted', '--max-env-steps', '300',
+                  '--bench-steps', '50')
+    grasp = json.loads((out / 'grasp_selector' / 'result.json').read_text())
+    root = json.loads((out / 'selector' / 'result.json').read_text())
+    assert grasp['selector'] == 'grasp' and grasp['dqn_overrides']['learning_starts'] == 100
+    assert root['selector'] == 'grasp_and_stack'
+    assert root['grasp_checkpoint'] == str(out / 'grasp_selector' / 'dqn.npz')
+    evaluation = json.loads((out / 'evaluation.json').read_text())
+    assert evaluation['episodes'] == 100 and evaluation['grasp_policy'].endswith('dqn.npz')
+    for name in ('episode.rrd', 'bench_env.json', 'selector/learning_curve.png'):
+        assert (out / name).exists(), name
+        assert str(out / name) in result.stdout, name

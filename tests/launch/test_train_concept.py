@@ -63,6 +63,9 @@ def test_train_concept_rejects_unknown_config_fields(tmp_path):
     result = _run('--concept', 'lift', '--steps', '10', '--out', str(tmp_path), '--set', 'alpha_h',
                   check=False)
     assert result.returncode != 0 and "--set takes KEY=VALUE, got 'alpha_h'" in result.stderr
+    result = _run('--concept', 'lift', '--steps', '10', '--out', str(tmp_path), '--trpo', 'max_kll=0.1',
+                  check=False)
+    assert result.returncode != 0 and "unknown TRPOConfig fields ['max_kll']" in result.stderr
 
 
 def test_corrupt_checkpoint_is_a_clear_error(tmp_path):

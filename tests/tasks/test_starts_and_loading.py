@@ -152,6 +152,21 @@ def test_stack_start_holds_the_prism():
     assert geometry.distance(offset(start), offset(held)) < 5e-3
 
 
+@pytest.mark.parametrize('tilt_deg, yaw_range', [(0.0, 0.5), (5.0, np.pi / 4)])
+def test_stack_starts_tilted_and_turned_within_their_ranges(tilt_deg, yaw_range):
+    env = tasks.load('stack', seed=3, start_tilt=np.radians(tilt_deg), start_yaw_range=yaw_range)
+    tilts = []
+    for _ in range(15):
+        env.reset()
+        world = env.task.world_state
+        pointing = world.pinch_xmat.reshape(3, 3)[:, 2]  # The pinch frame's z: out of the palm.
+        tilts.append(np.degrees(np.arccos(-pointing[2])))
+        _, theta_xy, _ = env.task.definition.errors(world)
+        assert theta_xy <= np.degrees(yaw_range) + 0.5
+    assert max(tilts) <= tilt_deg + 0.5
+    assert max(tilts) > tilt_deg / 4  # Tilted where asked, not pointing straight down.
+
+
 def test_world_state_round_trips_through_the_full_observation():
     env = tasks.load('grasp_and_stack', seed=0)
     timestep = env.reset()

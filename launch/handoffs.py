@@ -1,0 +1,152 @@
+"""Where a control concept starts in a concept network, against where its own task starts it.
+
+  python -m launch.handoffs --concept stack --network multilevel --concepts learned \
+      --episodes 300 --seed 2000 [--task-episodes 200] [--set KEY=VALUE ...] [--json PATH]
+
+A concept trained in its own task only works in a network if the task's starts cover the states the
+network hands it. This runs the network's episodes and records the world at every activation of
+`--concept`, with how that activation ended, and resets the concept's task (its config changed by `--set`) `--task-episodes` times.
+It prints percentiles of each start measure for the task's starts and for the network's, split by
+whether the activation succeeded, and for the failed ones also at their end. The measures: the arm's joint speed, the hand's tilt from pointing
+down, the prism's centre in the pinch frame and its turn about the finger line, and the concept's own
+errors where its definition has them (Orient's and Stack's distance, theta_xy and theta_z).
+"""
+
+import argparse
+import collections
+
+import numpy as np
+
+from cnrl_suite import hierarchy
+from cnrl_suite import library
+from launch import common
+import tasks
+from tasks.shared import constants
+from tasks.shared.concept import Outcome
+
+PERCENTILES = (0, 5, 25, 50, 75, 95, 100)
+
+
+def start_measures(world, definition) -> dict:
+    """The measures of one start state, each a float."""
+    pinch = world.pinch_xmat.reshape(3, 3)
+    prism_in_pinch = pinch.T @ (world.prism_pos - world.pinch_pos)
+    prism_axes_in_pinch = pinch.T @ world.prism_xmat.reshape(3, 3)
+    face = prism_axes_in_pinch[:, 2] * (np.sign(prism_axes_in_pinch[2, 2]) or 1.)  # The face nearest z.
+    measures = {
+        'arm_speed': float(np.linalg.norm(world.joint_vel[:constants.NUM_ARM_JOINTS])),
+        'hand_tilt_deg': float(np.degrees(np.arccos(np.clip(-pinch[2, 2], -1., 1.)))),
+        'prism_in_pinch_x': float(prism_in_pinch[0]),
+        'prism_in_pinch_y': float(prism_in_pinch[1]),
+        'prism_in_pinch_z': float(prism_in_pinch[2]),
+        'prism_pivot_deg': float(np.degrees(np.arctan2(face[1], face[2]))),
+    }
+    if hasattr(definition, 'errors'):
+        distance, theta_xy, theta_z = definition.errors(world)
+        measures.update(error_distance=float(distance), error_theta_xy=float(theta_xy),
+                        error_theta_z=float(theta_z))
+    return measures
+
+
+class _ActivationRecorder:
+    """A loop logger that keeps the measures at the start and end of every activation of one concept,
+    and how it ended."""
+
+    def __init__(self, loop, concept_name, definition):
+        self._loop, self._name, self._definition = loop, concept_name, definition
+        self._open = None
+        self.activations = []  # (start measures, end measures, outcome value).
+
+    def write(self, event):
+        if event['kind'] == 'decision' and event['decision'].choice == self._name:
+            self._open = start_measures(self._loop.world, self._definition)
+        elif event['kind'] == 'step' and self._open is not None:
+            for termination in event['record'].terminations:
+                if termination.concept == self._name:
+                    end = start_measures(self._loop.world, self._definition)
+                    self.activations.append((self._open, end, termination.reason.value))
+                    self._open = None
+
+
+def network_starts(concept_name, network_name, concept_source, episodes, seed):
+    network = library.build(network_name, concept_source)
+    if concept_name not in network.nodes or network[concept_name].is_selector:
+        controls = sorted(n for n in network.nodes if not network[n].is_selector)
+        raise ValueError(f'{concept_name!r} is not a control concept of the {network_name} network '
+                         f'(it has {controls})')
+    definition = network[concept_name].definition
+    loop = hierarchy.HierarchicalLoop(network, tasks.load('grasp_and_stack', seed=seed), keep_trace=False)
+    recorder = _ActivationRecorder(loop, concept_name, definition)
+    loop.logger = recorder
+    successes = sum(loop.run_episode().success for _ in range(episodes))
+    return recorder.activations, successes
+
+
+def task_starts(concept_name, episodes, seed, overrides=None):
+    env = tasks.load(concept_name, seed=seed, **(overrides or {}))
+    definition = env.task.definition
+    starts = []
+    for _ in range(episodes):
+        env.reset()
+        starts.append(start_measures(env.task.world_state, definition))
+    return starts
+
+
+def percentiles(rows) -> dict:
+    if not rows:
+        return {}
+    return {key: np.percentile([r[key] for r in rows], PERCENTILES).round(4).tolist() for key in rows[0]}
+
+
+def _print_table(title, table, count):
+    print(f'{title} ({count} starts): percentiles {list(PERCENTILES)}')
+    for key, values in table.items():
+        print(f'  {key:18s}' + ''.join(f'{v:9.3f}' for v in values))
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--concept', choices=('orient', 'lift', 'stack'), required=True)
+    parser.add_argument('--network', choices=library.NETWORKS, default='multilevel')
+    parser.add_argument('--concepts', choices=library.CONCEPT_SOURCES, default='learned')
+    parser.add_argument('--episodes', type=int, default=300, help='network episodes')
+    parser.add_argument('--task-episodes', type=int, default=200, help="resets of the concept's task")
+    parser.add_argument('--seed', type=int, default=2000)
+    parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
+                        help="override a field of the concept's task config (repeatable)")
+    parser.add_argument('--json', default=None)
+    args = parser.parse_args(argv)
+    if args.episodes <= 0 or args.task_episodes <= 0:
+        parser.error('--episodes and --task-episodes must be positive')
+    try:
+        overrides = common.parse_overrides(args.set)
+        tasks.make_config(args.concept, **overrides)
+    except (argparse.ArgumentTypeError, ValueError, TypeError) as e:
+        parser.error(str(e))
+    in_network, successes = network_starts(args.concept, args.network, args.concepts, args.episodes,
+                                           args.seed)
+    in_task = task_starts(args.concept, args.task_episodes, args.seed, overrides)
+    endings = collections.Counter(outcome for _, _, outcome in in_network)
+    succeeded = [start for start, _, outcome in in_network if outcome == Outcome.SUCCESS.value]
+    failed = [(start, end) for start, end, outcome in in_network if outcome != Outcome.SUCCESS.value]
+    result = dict(concept=args.concept, network=args.network, concepts=args.concepts,
+                  episodes=args.episodes, seed=args.seed, task_overrides=overrides, network_successes=successes,
+                  activations=len(in_network), activation_endings=dict(endings.most_common()),
+                  percentiles=list(PERCENTILES), task=percentiles(in_task),
+                  network_succeeded=percentiles(succeeded),
+                  network_failed=percentiles([start for start, _ in failed]),
+                  network_failed_at_end=percentiles([end for _, end in failed]))
+    print(f'{args.network} network over {args.concepts} concepts: {successes}/{args.episodes} episodes '
+          f'succeeded; {len(in_network)} {args.concept} activations ended {dict(endings.most_common())}')
+    _print_table(f'{args.concept} task', result['task'], len(in_task))
+    _print_table('network, activation succeeded', result['network_succeeded'], len(succeeded))
+    _print_table('network, activation failed', result['network_failed'], len(failed))
+    _print_table('network, activation failed, at its end', result['network_failed_at_end'], len(failed))
+    if args.json:
+        common.write_json_atomically(args.json, result)
+        print(f'wrote {args.json}')
+    return result
+
+
+if __name__ == '__main__':
+    main()
