@@ -27,8 +27,8 @@ from launch import render_frames  # pylint: disable=g-import-not-at-top
 from launch import train_selector  # pylint: disable=g-import-not-at-top
 
 
-# Grasp decides about twice an episode: DQN's warm-up, exploration decay and target updates scaled to
-# the ~800 decisions of a 22,000-transition run (train_selector's docstring).
+# Grasp gets 1,300-4,200 decisions in 22,000 transitions: DQN's warm-up, exploration decay and target
+# updates scaled to that budget (train_selector's docstring).
 GRASP_DQN_FLAGS = ('--dqn', 'learning_starts=100', '--dqn', 'epsilon_decay_steps=500',
                    '--dqn', 'target_update_period=100')
 

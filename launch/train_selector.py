@@ -17,16 +17,18 @@ if none), `env_steps`, `decisions`, `final_success_rate` and the agent's share o
 The paper trained each selector after its children, so the multilevel network's Grasp comes first:
 
   python -m launch.train_selector --network multilevel --concepts learned --selector grasp \
+      --dqn learning_starts=100 --dqn epsilon_decay_steps=500 --dqn target_update_period=100 \
       --max-env-steps 22000 --seed 0 --out runs/grasp-selector
   python -m launch.train_selector --network multilevel --concepts learned \
       --grasp-checkpoint runs/grasp-selector/dqn.npz --seed 0 --out runs/selector
 
 Training Grasp, the root acts by its rule; every environment step of those episodes counts as a
 transition, and the success rate is the share of Grasp's activations that lifted the prism (the task's
-success rate is recorded beside it). Grasp decides about twice per episode, so 22,000 transitions give
-it some 800 decisions, fewer than DQN's paper settings wait before learning (1,000) and decay
-exploration over (10,000): `--dqn learning_starts=100 --dqn epsilon_decay_steps=500 --dqn
-target_update_period=100` scales them to that budget. `--dqn FIELD=VALUE` is part of the run's settings.
+success rate is recorded beside it). In 22,000 transitions Grasp makes 1,300-4,200 decisions, and
+with DQN's paper settings (1,000 decisions before learning, exploration decayed over 10,000) it would
+still explore at epsilon 0.59 or more at the end: `--dqn learning_starts=100 --dqn
+epsilon_decay_steps=500 --dqn target_update_period=100` scales them to that budget. `--dqn
+FIELD=VALUE` is part of the run's settings.
 """
 
 import argparse

@@ -130,7 +130,7 @@ def test_grasp_selector_then_root_over_it_as_the_paper_trained_them(tmp_path):
     assert trained['selector'] == 'grasp'
     assert trained['dqn_overrides'] == {'learning_starts': 5}
     assert trained['dqn_config']['learning_starts'] == 5
-    # Grasp decides once or twice per activation (Orient, then Lift), the root's rule once per stage.
+    # Decisions happen only between the children's runs, each of which takes environment steps.
     assert 0 < trained['decisions'] < trained['env_steps']
     evaluations = json.loads((grasp / 'progress.json').read_text())['evaluations']
     assert all('task_success_rate' in e for e in evaluations)
