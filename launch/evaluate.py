@@ -25,23 +25,20 @@ import tasks
 from tasks.shared.concept import Outcome
 
 
-def selector_policy_from_checkpoint(path, network_name, concept_source, invalid_child,
-                                    selector=library.ROOT):
-    """The greedy DQN policy of a `train_selector` checkpoint, for `selector` of `network_name`."""
+def selector_policies(checkpoints, network_name, concept_source, invalid_child) -> dict:
+    """`library.build` keyword arguments that give each selector in `checkpoints` ({name: path}) the
+    greedy DQN policy of its `train_selector` checkpoint; selectors left out keep their fixed rules."""
     from agents.dqn import agent as dqn_agent  # pylint: disable=g-import-not-at-top
     from cnrl_suite import learned  # pylint: disable=g-import-not-at-top
-    library.policy_keyword(network_name, selector)  # Names a selector the network lacks.
+    given = {selector: path for selector, path in checkpoints.items() if path}
+    keywords = {selector: library.policy_keyword(network_name, selector) for selector in given}
+    if not given:
+        return {}
+    # One network serves every selector's specs: building it loads the concepts and an environment.
     network = library.build(network_name, concept_source, invalid_child=invalid_child)
-    spec_env = hierarchy.SelectorEnvironment(hierarchy.HierarchicalLoop(network, keep_trace=False), selector)
-    return learned.DQNSelectorPolicy(dqn_agent.DQN.from_checkpoint(path, spec_env))
-
-
-def selector_policies(checkpoints, network_name, concept_source, invalid_child) -> dict:
-    """`library.build` keyword arguments that give each selector in `checkpoints` ({name: path}) its
-    trained policy; selectors left out keep their fixed rules."""
-    return {library.policy_keyword(network_name, selector): selector_policy_from_checkpoint(
-        path, network_name, concept_source, invalid_child, selector)
-        for selector, path in checkpoints.items() if path}
+    loop = hierarchy.HierarchicalLoop(network, keep_trace=False)
+    return {keywords[selector]: learned.DQNSelectorPolicy(dqn_agent.DQN.from_checkpoint(
+        path, hierarchy.SelectorEnvironment(loop, selector))) for selector, path in given.items()}
 
 
 def add_checkpoint_arguments(parser):

@@ -5,11 +5,12 @@
 
 A concept trained in its own task only works in a network if the task's starts cover the states the
 network hands it. This runs the network's episodes and records the world at every activation of
-`--concept`, with how that activation ended, and resets the concept's task (its config changed by `--set`) `--task-episodes` times.
-It prints percentiles of each start measure for the task's starts and for the network's, split by
-whether the activation succeeded, and for the failed ones also at their end. The measures: the arm's joint speed, the hand's tilt from pointing
-down, the prism's centre in the pinch frame and its turn about the finger line, and the concept's own
-errors where its definition has them (Orient's and Stack's distance, theta_xy and theta_z).
+`--concept`, with how that activation ended, and resets the concept's task (its config changed by
+`--set`) `--task-episodes` times. It prints percentiles of each start measure for the task's starts
+and for the network's, split by whether the activation succeeded, and for the failed ones also at
+their end. The measures: the arm's joint speed, the hand's tilt from pointing down, the prism's centre
+in the pinch frame and its turn about the finger line, and the concept's own errors where its
+definition has them (Orient's and Stack's distance, theta_xy and theta_z).
 """
 
 import argparse
