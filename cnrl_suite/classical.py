@@ -195,18 +195,27 @@ class Staging2Concept(concept.ConceptDefinition):
 # Controllers. Each returns its concept's action (Table 2) from the world state.
 
 class _Waypoints:
-    """Servo through IK targets in turn; move on when the pinch point is within `tolerance` of one."""
+    """Servo through IK targets in turn; move on when the pinch point is within `tolerance` of one (and,
+    with `joint_tolerance`, every arm joint within that many radians of its IK angle: turned, too)."""
 
-    def __init__(self, tolerance=0.01):
+    def __init__(self, tolerance=0.01, joint_tolerance=None):
         self._tolerance = tolerance
+        self._joint_tolerance = joint_tolerance
         self._targets = []  # (pinch point, joint angles)
 
     def plan(self, world, points, yaw):
         kinematics = shared_kinematics()
         self._targets = [(p, kinematics.solve(world, p, yaw)) for p in points]
 
+    def _reached(self, world, target):
+        point, joints = target
+        if not _reached(world, point, self._tolerance):
+            return False
+        return (self._joint_tolerance is None
+                or np.max(np.abs(wrap(joints[_ARM] - world.joint_pos[_ARM]))) < self._joint_tolerance)
+
     def __call__(self, world):
-        while len(self._targets) > 1 and _reached(world, self._targets[0][0], self._tolerance):
+        while len(self._targets) > 1 and self._reached(world, self._targets[0]):
             self._targets.pop(0)
         return servo(self._targets[0][1], world.joint_pos)
 
@@ -249,7 +258,9 @@ class ScriptedOrient:
 
     def __init__(self, config=orient_module.OrientConfig()):
         self._definition = orient_module.OrientConcept(config)
-        self._path = _Waypoints(tolerance=0.01)
+        # The wrist turns slower than the arm descends: wait above until it has (Orient's
+        # misaligned_height ends a descent begun unturned).
+        self._path = _Waypoints(tolerance=0.01, joint_tolerance=0.1)
 
     def reset(self, world):
         goal = self._definition.goal(world)

@@ -7,6 +7,7 @@ open).
 
 import collections
 import dataclasses
+from typing import Optional
 
 import numpy as np
 
@@ -32,7 +33,20 @@ class OrientConfig:
     bonus: float = 50.0  # Choice: exceeds (step_limit + 1) / 2 = 25.5, the most that staying earns.
     distance_tolerance: float = 0.01  # eps_d, in metres. Choice.
     angle_tolerance: float = 10.0  # eps_theta, in degrees. Choice.
-    d_max: float = 0.2  # Terminal distance of the pinch point from the goal, in metres. Choice.
+    # Guiding terminals (Appendix B's "too far from the prism", made tight, and two of ours): with the three
+    # TRPO reached 95% in under 0.5 M samples where the paper's took 2.3-2.5 M (README). The paper's
+    # terminals: d_max=0.2, turn_away_margin=None, misaligned_height=None.
+    # Distance of the pinch point from the goal beyond which the episode ends, in metres: starts are at
+    # most 10.5 cm away, so the hand may not back off more than a few centimetres. Choice (0.2 before).
+    d_max: float = 0.12
+    # The episode ends once theta_xy exceeds its value at the start by more than this many degrees, so
+    # that turning the wrist the long way round ends it; None turns it off. Choice.
+    turn_away_margin: Optional[float] = 10.0
+    # The episode ends if the pinch point comes lower than this many metres above the goal while theta_xy
+    # is above misaligned_angle, where open fingers not yet turned would meet the prism (the scripted
+    # Orient turns first, 4 cm above); None turns it off. Choice.
+    misaligned_height: Optional[float] = 0.03
+    misaligned_angle: float = 20.0  # In degrees. Choice.
     tip_limit: float = 15.0  # Paper: the episode ends if the prism tips more than 15 degrees.
     # Start: where Staging-1 ends, a working area centred start_height above the prism's centre.
     start_height: float = 0.1  # In metres. Choice.
@@ -47,6 +61,10 @@ class OrientConfig:
 
     def __post_init__(self):
         geometry.axis_indices(self.grasp_axes)
+        for name in ('turn_away_margin', 'misaligned_height'):
+            value = getattr(self, name)
+            if value is not None and not value > 0:
+                raise ValueError(f'`{name}` must be positive or None, got {value!r}')
         concept.check_bonus('bonus', self.bonus, self.w_theta + self.w_d, self.step_limit)
 
 
@@ -68,6 +86,9 @@ class OrientConcept(concept.ConceptDefinition):
     def goal(self, world):
         """The point 1.5 cm above the prism's centre."""
         return world.prism_pos + np.array([0., 0., self.config.pre_grasp_height])
+
+    def begin(self, world):
+        return {'theta_xy_start': self.errors(world)[1]}
 
     def _angles(self, world):
         line = geometry.finger_line(world.pinch_xmat)
@@ -107,11 +128,17 @@ class OrientConcept(concept.ConceptDefinition):
         return d < self.config.distance_tolerance and theta_xy < self.config.angle_tolerance
 
     def failure(self, world, context):
-        del context  # Unused.
-        if geometry.distance(world.pinch_pos, self.goal(world)) > self.config.d_max:
+        c = self.config
+        d, theta_xy, _ = self.errors(world)
+        if d > c.d_max:
             return concept.Outcome.HAND_TOO_FAR
-        if geometry.tilt_degrees(world.prism_xmat) > self.config.tip_limit:
+        if geometry.tilt_degrees(world.prism_xmat) > c.tip_limit:
             return concept.Outcome.PRISM_TIPPED
+        if c.turn_away_margin is not None and theta_xy > context['theta_xy_start'] + c.turn_away_margin:
+            return concept.Outcome.TURNED_AWAY
+        if (c.misaligned_height is not None and theta_xy > c.misaligned_angle
+                and world.pinch_pos[2] - self.goal(world)[2] < c.misaligned_height):
+            return concept.Outcome.DESCENDED_MISALIGNED
         return None
 
     def reward(self, world, context, t):

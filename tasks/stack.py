@@ -7,6 +7,7 @@ with moderate force).
 
 import collections
 import dataclasses
+from typing import Optional
 
 import mujoco
 import numpy as np
@@ -32,6 +33,13 @@ class StackConfig:
     distance_tolerance: float = 0.01  # eps_d: prism bottom to cube top, in metres. Choice.
     angle_tolerance: float = 10.0  # eps_theta, in degrees. Choice.
     d_max: float = 0.25  # Prism bottom to cube top beyond which the episode ends, in metres. Choice.
+    # Guiding terminal, off (None) by default: the episode ends if the prism's bottom comes lower than
+    # this many metres above the cube's top while it is more than misaligned_offset off the top's centre
+    # horizontally or its finger line is more than misaligned_angle off the cube's faces: lowered there,
+    # the prism meets the cube's edge and shifts in the grip. Choice.
+    misaligned_height: Optional[float] = None
+    misaligned_offset: float = 0.01  # In metres (eps_d). Choice.
+    misaligned_angle: float = 20.0  # In degrees. Choice.
     # Moderate grip: a velocity command of c gives a stall torque of 10 c N m (kv 10, capped at 1 N m).
     finger_close_command: float = 0.05
     # Start: where Staging-2 ends, the prism's bottom in a working area start_height above the cube top.
@@ -55,6 +63,8 @@ class StackConfig:
     def __post_init__(self):
         geometry.axis_indices(self.grasp_axes)
         concept.check_bonus('bonus', self.bonus, self.w_theta + self.w_d, self.step_limit)
+        if self.misaligned_height is not None and not self.misaligned_height > 0:
+            raise ValueError(f'`misaligned_height` must be positive or None, got {self.misaligned_height!r}')
 
 
 class StackConcept(concept.ConceptDefinition):
@@ -108,10 +118,15 @@ class StackConcept(concept.ConceptDefinition):
 
     def failure(self, world, context):
         del context  # Unused.
-        if geometry.distance(world.prism_bottom_pos, world.cube_top_pos) > self.config.d_max:
+        c = self.config
+        to_cube = world.cube_top_pos - world.prism_bottom_pos
+        if np.sqrt(to_cube @ to_cube) > c.d_max:
             return concept.Outcome.PRISM_TOO_FAR_FROM_CUBE
         if world.contacts[world_module.CONTACT_PRISM_TABLE] > 0:
             return concept.Outcome.PRISM_TOUCHED_TABLE
+        if c.misaligned_height is not None and -to_cube[2] < c.misaligned_height:
+            if np.sqrt(to_cube[:2] @ to_cube[:2]) > c.misaligned_offset or self.errors(world)[1] > c.misaligned_angle:
+                return concept.Outcome.DESCENDED_MISALIGNED
         return None
 
     def reward(self, world, context, t):

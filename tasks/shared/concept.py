@@ -25,6 +25,9 @@ class Outcome(str, enum.Enum):
     TIME_LIMIT = 'time_limit'
     HAND_TOO_FAR = 'hand_too_far'  # Orient, Lift: the pinch point left the region around the prism.
     PRISM_TIPPED = 'prism_tipped'  # Orient: the prism tipped more than the limit.
+    TURNED_AWAY = 'turned_away'  # Orient, optional: the finger line turned away from the grasp axis.
+    # Orient, Stack, optional: came down near the prism (Orient) or the cube (Stack) not yet lined up.
+    DESCENDED_MISALIGNED = 'descended_misaligned'
     PRISM_LEFT_CYLINDER = 'prism_left_cylinder'  # Lift: the prism slid outside the lift cylinder.
     GRASP_MISSED = 'grasp_missed'  # Lift: the fingers closed without pinching the prism.
     PRISM_TOO_FAR_FROM_CUBE = 'prism_too_far_from_cube'  # Stack.

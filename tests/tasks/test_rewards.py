@@ -16,8 +16,9 @@ _DOWN_ALONG_X = np.array([[1., 0., 0.], [0., -1., 0.], [0., 0., -1.]]).reshape(-
 def test_orient_shaped_reward_by_hand():
     concept = orient.OrientConcept()
     prism = np.array([0.1, 0., 0.015])
-    # Finger line along the prism's y (theta = 0), pinch 10 cm above the goal: d = d_max / 2.
-    world = helpers.synthetic_world(prism_pos=prism, pinch_pos=prism + [0., 0., 0.115],
+    # Finger line along the prism's y (theta = 0), pinch d_max / 2 above the goal.
+    half_d_max = concept.config.d_max / 2
+    world = helpers.synthetic_world(prism_pos=prism, pinch_pos=prism + [0., 0., 0.015 + half_d_max],
                                     pinch_xmat=_DOWN_ALONG_Y)
     expected = 0.5 * 1.0 + 0.5 * (1.0 - 0.5 ** 0.4)  # w_theta r_theta + w_d r_d.
     assert concept.reward(world, {}, t=0) == pytest.approx(expected)

@@ -8,6 +8,7 @@ from tasks import lift
 from tasks import stack
 from tasks.shared import concept
 from tasks.shared import constants
+from tasks.shared import geometry
 from tests.tasks import helpers
 
 Outcome = concept.Outcome
@@ -39,6 +40,43 @@ def test_orient_prism_tipped():
     prism[2] = 0.06  # In the air, so it is still tipped after one 50 ms step of falling.
     helpers.move_prism(env, prism, [np.cos(tilt / 2), np.sin(tilt / 2), 0., 0.])
     _assert_terminal(*_step_once(env), Outcome.PRISM_TIPPED)
+
+
+@pytest.mark.parametrize('margin, expected', [(None, None), (10.0, Outcome.TURNED_AWAY)])
+def test_orient_turn_away_margin_ends_an_episode_only_when_set(margin, expected):
+    env = tasks.load('orient', seed=0, turn_away_margin=margin)
+    env.reset()
+    start = env.task.context['theta_xy_start']
+    # Turn the prism under the hand so that the finger line is 20 degrees further from its grasp axis.
+    line = geometry.finger_line(env.task.world_state.pinch_xmat)
+    yaw = np.arctan2(-line[0], line[1]) + np.radians(start + 20.0)  # The prism's y axis at yaw 0 is +y.
+    helpers.move_prism(env, env.task.world_state.prism_pos, [np.cos(yaw / 2), 0., 0., np.sin(yaw / 2)])
+    timestep, outcome = _step_once(env)
+    assert env.task.definition.errors(env.task.world_state)[1] == pytest.approx(start + 20.0, abs=3.0)
+    if expected is None:
+        assert not timestep.last() and outcome is None
+    else:
+        _assert_terminal(timestep, outcome, expected)
+
+
+@pytest.mark.parametrize('height, turn, expected', [(None, 45.0, None), (0.03, 45.0, Outcome.DESCENDED_MISALIGNED),
+                                                    (0.03, 0.0, None)])
+def test_orient_misaligned_height_ends_an_unturned_descent_only_when_set(height, turn, expected):
+    env = tasks.load('orient', seed=0, misaligned_height=height, turn_away_margin=None)
+    env.reset()
+    world = env.task.world_state
+    line = geometry.finger_line(world.pinch_xmat)
+    yaw = np.arctan2(-line[0], line[1]) + np.radians(turn)  # The prism's y axis at yaw 0 is +y.
+    # The prism held in the air beside the pinch point, so that the goal is 1 cm under it; a 50 ms fall
+    # takes the goal 1.2 cm further down, still within the 3 cm.
+    goal_to_centre = env.task.definition.config.pre_grasp_height
+    prism = world.pinch_pos + np.array([0.03, 0., -0.01 - goal_to_centre])
+    helpers.move_prism(env, prism, [np.cos(yaw / 2), 0., 0., np.sin(yaw / 2)])
+    timestep, outcome = _step_once(env)
+    if expected is None:
+        assert not timestep.last() and outcome is None
+    else:
+        _assert_terminal(timestep, outcome, expected)
 
 
 def test_orient_success_in_lift_start_state_pays_the_bonus():
@@ -143,6 +181,36 @@ def _stack_the_prism(env):
     env.physics.data.qpos[env.task.world.indices['cube_qpos'] + 3:][:4] = world.cube_quat
     grasp.place(env.physics, env.task.world, env.task.poser, random_state, centre, yaw)
     env.physics.forward()
+
+
+def _cube_frame(line, turn_degrees):
+    """A cube rotation matrix (row-major) whose x axis is the horizontal `line` turned about z."""
+    turn = np.radians(turn_degrees)
+    x = np.array([line[0], line[1], 0.])
+    x /= np.linalg.norm(x)
+    x = np.array([np.cos(turn) * x[0] - np.sin(turn) * x[1], np.sin(turn) * x[0] + np.cos(turn) * x[1], 0.])
+    z = np.array([0., 0., 1.])
+    return np.stack([x, np.cross(z, x), z], axis=1).reshape(9)
+
+
+@pytest.mark.parametrize('height, above, offset, turn, expected', [
+    (None, 0.005, 0.02, 0., None),
+    (0.01, 0.005, 0., 0., None),
+    (0.01, 0.005, 0.02, 0., Outcome.DESCENDED_MISALIGNED),
+    (0.01, 0.005, 0., 30., Outcome.DESCENDED_MISALIGNED),
+    (0.01, 0.02, 0.02, 30., None),
+])
+def test_stack_misaligned_height_ends_a_descent_off_the_cube_only_when_set(height, above, offset, turn,
+                                                                          expected):
+    env = tasks.load('stack', seed=0, misaligned_height=height, misaligned_offset=0.015)
+    env.reset()
+    world = env.task.world_state
+    line = geometry.finger_line(world.pinch_xmat)
+    # The cube's top `above` under the prism's bottom and `offset` beside it, turned `turn` from the line.
+    world = world._replace(cube_top_pos=world.prism_bottom_pos + np.array([offset, 0., -above]),
+                           cube_xmat=_cube_frame(line, turn))
+    assert env.task.definition.errors(world)[1] == pytest.approx(turn, abs=1.0)  # The line is not quite level.
+    assert env.task.definition.failure(world, env.task.context) is expected
 
 
 def test_stack_success():
