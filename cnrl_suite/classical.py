@@ -207,7 +207,7 @@ class _Waypoints:
         kinematics = shared_kinematics()
         self._targets = [(p, kinematics.solve(world, p, yaw)) for p in points]
 
-    def _reached(self, world, target):
+    def _arrived(self, world, target):
         point, joints = target
         if not _reached(world, point, self._tolerance):
             return False
@@ -215,7 +215,7 @@ class _Waypoints:
                 or np.max(np.abs(wrap(joints[_ARM] - world.joint_pos[_ARM]))) < self._joint_tolerance)
 
     def __call__(self, world):
-        while len(self._targets) > 1 and self._reached(world, self._targets[0]):
+        while len(self._targets) > 1 and self._arrived(world, self._targets[0]):
             self._targets.pop(0)
         return servo(self._targets[0][1], world.joint_pos)
 
