@@ -23,6 +23,7 @@ from cnrl_suite import library
 from launch import common
 import tasks
 from tasks.shared import constants
+from tasks.shared import geometry
 from tasks.shared.concept import Outcome
 
 PERCENTILES = (0, 5, 25, 50, 75, 95, 100)
@@ -36,7 +37,7 @@ def start_measures(world, definition) -> dict:
     face = prism_axes_in_pinch[:, 2] * (np.sign(prism_axes_in_pinch[2, 2]) or 1.)  # The face nearest z.
     measures = {
         'arm_speed': float(np.linalg.norm(world.joint_vel[:constants.NUM_ARM_JOINTS])),
-        'hand_tilt_deg': float(np.degrees(np.arccos(np.clip(-pinch[2, 2], -1., 1.)))),
+        'hand_tilt_deg': geometry.tilt_degrees(world.pinch_xmat),  # Pinch z points down.
         'prism_in_pinch_x': float(prism_in_pinch[0]),
         'prism_in_pinch_y': float(prism_in_pinch[1]),
         'prism_in_pinch_z': float(prism_in_pinch[2]),

@@ -63,8 +63,7 @@ class StackConfig:
     def __post_init__(self):
         geometry.axis_indices(self.grasp_axes)
         concept.check_bonus('bonus', self.bonus, self.w_theta + self.w_d, self.step_limit)
-        if self.misaligned_height is not None and not self.misaligned_height > 0:
-            raise ValueError(f'`misaligned_height` must be positive or None, got {self.misaligned_height!r}')
+        concept.check_positive_or_off(self, 'misaligned_height')
 
 
 class StackConcept(concept.ConceptDefinition):

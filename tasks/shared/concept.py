@@ -25,8 +25,8 @@ class Outcome(str, enum.Enum):
     TIME_LIMIT = 'time_limit'
     HAND_TOO_FAR = 'hand_too_far'  # Orient, Lift: the pinch point left the region around the prism.
     PRISM_TIPPED = 'prism_tipped'  # Orient: the prism tipped more than the limit.
-    TURNED_AWAY = 'turned_away'  # Orient, optional: the finger line turned away from the grasp axis.
-    # Orient, Stack, optional: came down near the prism (Orient) or the cube (Stack) not yet lined up.
+    TURNED_AWAY = 'turned_away'  # Orient: the finger line turned further off than at its start.
+    # Orient (Stack optionally): came down near the prism (Orient) or the cube (Stack) not yet lined up.
     DESCENDED_MISALIGNED = 'descended_misaligned'
     PRISM_LEFT_CYLINDER = 'prism_left_cylinder'  # Lift: the prism slid outside the lift cylinder.
     GRASP_MISSED = 'grasp_missed'  # Lift: the fingers closed without pinching the prism.
@@ -151,6 +151,14 @@ class ConceptDefinition(abc.ABC):
         if steps_taken >= self.step_limit:
             return Outcome.TIME_LIMIT
         return None
+
+
+def check_positive_or_off(config, *names: str):
+    """Raises unless each named field of `config` is positive or None (an optional terminal, off)."""
+    for name in names:
+        value = getattr(config, name)
+        if value is not None and not value > 0:
+            raise ValueError(f'`{name}` must be positive or None, got {value!r}')
 
 
 def check_bonus(name: str, bonus: float, best_shaped_reward: float, step_limit: int):
