@@ -1,7 +1,8 @@
 """Where a control concept starts in a concept network, against where its own task starts it.
 
   python -m launch.handoffs --concept stack --network multilevel --concepts learned \
-      --episodes 300 --seed 2000 [--task-episodes 200] [--set KEY=VALUE ...] [--json PATH]
+      --episodes 300 --seed 2000 [--task-episodes 200] [--set KEY=VALUE ...] [--json PATH] \
+      [--save-starts FILE.npz]
 
 A concept trained in its own task only works in a network if the task's starts cover the states the
 network hands it. This runs the network's episodes and records the world at every activation of
@@ -11,19 +12,28 @@ and for the network's, split by whether the activation succeeded, and for the fa
 their end. The measures: the arm's joint speed, the hand's tilt from pointing down, the prism's centre
 in the pinch frame and its turn about the finger line, and the concept's own errors where its
 definition has them (Orient's and Stack's distance, theta_xy and theta_z).
+
+`--save-starts` also writes the full physics state at every activation's start, which a task replays
+as its starts (Stack's `--set recorded_starts=FILE`): the concept then trains on the states the network
+really hands it.
 """
 
 import argparse
 import collections
+import os
+import shlex
+import sys
 
 import numpy as np
 
+from agents import checkpointing
 from cnrl_suite import hierarchy
 from cnrl_suite import library
 from launch import common
 import tasks
 from tasks.shared import constants
 from tasks.shared import geometry
+from tasks.shared import recorded_starts
 from tasks.shared.concept import Outcome
 
 PERCENTILES = (0, 5, 25, 50, 75, 95, 100)
@@ -58,10 +68,12 @@ class _ActivationRecorder:
         self._loop, self._name, self._definition = loop, concept_name, definition
         self._open = None
         self.activations = []  # (start measures, end measures, outcome value).
+        self.physics_states = []  # (qpos, qvel, act) at each activation's start.
 
     def write(self, event):
         if event['kind'] == 'decision' and event['decision'].choice == self._name:
             self._open = start_measures(self._loop.world, self._definition)
+            self.physics_states.append(recorded_starts.physics_state(self._loop.environment.physics))
         elif event['kind'] == 'step' and self._open is not None:
             for termination in event['record'].terminations:
                 if termination.concept == self._name:
@@ -81,7 +93,7 @@ def network_starts(concept_name, network_name, concept_source, episodes, seed):
     recorder = _ActivationRecorder(loop, concept_name, definition)
     loop.logger = recorder
     successes = sum(loop.run_episode().success for _ in range(episodes))
-    return recorder.activations, successes
+    return recorder, successes
 
 
 def task_starts(concept_name, episodes, seed, overrides=None):
@@ -117,6 +129,9 @@ def main(argv=None):
     parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                         help="override a field of the concept's task config (repeatable)")
     parser.add_argument('--json', default=None)
+    parser.add_argument('--save-starts', default=None, metavar='FILE.npz',
+                        help="write the physics state at each of the network's activations of --concept")
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
     if args.episodes <= 0 or args.task_episodes <= 0:
         parser.error('--episodes and --task-episodes must be positive')
@@ -125,8 +140,9 @@ def main(argv=None):
         tasks.make_config(args.concept, **overrides)
     except (argparse.ArgumentTypeError, ValueError, TypeError) as e:
         parser.error(str(e))
-    in_network, successes = network_starts(args.concept, args.network, args.concepts, args.episodes,
-                                           args.seed)
+    recorder, successes = network_starts(args.concept, args.network, args.concepts, args.episodes,
+                                         args.seed)
+    in_network = recorder.activations
     in_task = task_starts(args.concept, args.task_episodes, args.seed, overrides)
     endings = collections.Counter(outcome for _, _, outcome in in_network)
     succeeded = [start for start, _, outcome in in_network if outcome == Outcome.SUCCESS.value]
@@ -147,6 +163,12 @@ def main(argv=None):
     if args.json:
         common.write_json_atomically(args.json, result)
         print(f'wrote {args.json}')
+    if args.save_starts:
+        command = ' '.join(['python -m launch.handoffs'] + [shlex.quote(a) for a in argv])
+        arrays = recorded_starts.to_arrays(recorder.physics_states, command)
+        os.makedirs(os.path.dirname(os.path.abspath(args.save_starts)), exist_ok=True)
+        checkpointing.write_atomically(args.save_starts, lambda f: np.savez(f, **arrays))
+        print(f'wrote {len(recorder.physics_states)} {args.concept} start states to {args.save_starts}')
     return result
 
 

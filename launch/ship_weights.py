@@ -7,7 +7,9 @@ config overrides it was trained with, on `--episodes` episodes without explorati
 `<concept>.npz` and `<concept>.json` (the training commands, seed, overrides, samples, wall time, the
 samples at which training evaluations first reached 95% and 100%, and this evaluation) into `--dest`.
 Concept networks read the overrides back (`cnrl_suite.learned.trained_overrides`), so a shipped concept
-runs with the terminals it was trained in.
+runs with the terminals it was trained in. A fine-tuned run (`train_concept --init-from`) also carries
+the provenance of the checkpoint it started from (the `.json` beside it, as this launcher writes), and
+a run on recorded starts the command that recorded them.
 """
 
 import argparse
@@ -18,6 +20,7 @@ import subprocess
 from launch import common
 from launch import evaluate_concept
 from tasks.shared import assets
+from tasks.shared import recorded_starts
 
 
 def _first_reaching(evaluations, rate):
@@ -73,6 +76,13 @@ def main(argv=None):
         evaluation=dict(command='python -m launch.evaluate_concept ' + ' '.join(evaluate_argv),
                         episodes=args.episodes, seed=args.seed, success_rate=evaluation['success_rate'],
                         outcomes=evaluation['outcomes'], mean_return=round(evaluation['mean_return'], 3)))
+    if settings.get('init_from'):
+        base_json = os.path.splitext(settings['init_from'])[0] + '.json'
+        provenance['init_from'] = settings['init_from']
+        provenance['init_from_provenance'] = common.read_json(base_json) if os.path.exists(base_json) else None
+    if overrides.get('recorded_starts'):
+        provenance['recorded_starts_command'] = recorded_starts.RecordedStarts(
+            overrides['recorded_starts']).command
     common.write_json_atomically(os.path.join(args.dest, f'{concept}.json'), provenance)
     print(f'shipped {weights} and {concept}.json')
     return provenance

@@ -15,6 +15,11 @@ OUT: `metrics.csv` (one row per update), `evaluations.csv`, `learning_curve.png`
 `--set KEY=VALUE` (repeatable) changes a field of the task's config, e.g. `--set alpha_h=1.0` for Lift's
 linear height shaping, and `--trpo KEY=VALUE` one of TRPO's, e.g. `--trpo initial_log_std=-1.0`;
 without them the task and agent are as configured in the code. Both are part of the run's settings.
+
+`--init-from CHECKPOINT` fine-tunes: the run starts from that checkpoint's policy, value function and
+observation normalizer (and its TRPO config, `--trpo` changing fields that act after the start), e.g.
+the shipped Stack trained further on starts recorded in the network (`--set
+"recorded_starts='FILE.npz'"`; string values are quoted Python literals).
 """
 
 import argparse
@@ -29,6 +34,7 @@ import time
 import numpy as np
 import tqdm
 
+from agents import checkpointing
 from agents.trpo import agent as trpo_agent
 from agents.trpo import config as trpo_config
 from launch import common
@@ -74,6 +80,9 @@ def main(argv=None):
                         help='override a field of the task config (repeatable)')
     parser.add_argument('--trpo', action='append', default=[], metavar='KEY=VALUE',
                         help='override a TRPOConfig field (repeatable), e.g. initial_log_std=-1.0')
+    parser.add_argument('--init-from', default=None, metavar='CHECKPOINT',
+                        help="fine-tune: start from this TRPO checkpoint's policy, value function and "
+                             'normalizer (its TRPO config, changed by --trpo); --steps counts new samples')
     parser.add_argument('--no-progress', action='store_true')
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
@@ -84,7 +93,10 @@ def main(argv=None):
         tasks.make_config(args.concept, **overrides)
         trpo_overrides = common.parse_overrides(args.trpo)
         config = configs.with_overrides(trpo_config.TRPOConfig, trpo_overrides)
-    except (argparse.ArgumentTypeError, ValueError, TypeError) as e:
+        if args.init_from:
+            config = dataclasses.replace(trpo_agent.TRPO.checkpoint_config(args.init_from),
+                                         **trpo_overrides)
+    except (argparse.ArgumentTypeError, ValueError, TypeError, checkpointing.CheckpointError) as e:
         parser.error(str(e))
     os.makedirs(args.out, exist_ok=True)
     checkpoint = os.path.join(args.out, 'trpo.npz')
@@ -95,6 +107,8 @@ def main(argv=None):
         settings['overrides'] = overrides
     if trpo_overrides:
         settings['trpo_overrides'] = trpo_overrides
+    if args.init_from:
+        settings['init_from'] = args.init_from
     factory = functools.partial(tasks.load, args.concept, **overrides)
     progress = dict(settings=settings, updates=[], evaluations=[], wall_seconds=0.0, best_success=-1.0)
     try:
@@ -107,6 +121,13 @@ def main(argv=None):
         print(f'resuming from {checkpoint}: {agent.num_steps} steps, {agent.num_updates} updates')
     else:
         agent = trpo_agent.TRPO(factory, config, seed=args.seed, num_workers=args.workers)
+        if args.init_from:
+            try:
+                agent.load_weights(args.init_from)
+            except checkpointing.CheckpointError as e:
+                agent.close()
+                parser.error(str(e))
+            print(f'fine-tuning from {args.init_from}')
     progress['eval_episodes'] = args.eval_episodes
     progress.setdefault('commands', []).append(
         ' '.join(['python -m launch.train_concept'] + [shlex.quote(a) for a in argv]))

@@ -7,6 +7,7 @@ opposed fingers 1 and 3; finger 2 gets no command, joints 4-6 hold still).
 
 import collections
 import dataclasses
+from typing import Optional
 
 from dm_control import composer
 import numpy as np
@@ -53,6 +54,10 @@ class LiftConfig:
     # Choice, a guiding terminal: fingertips closer than this without pinching the prism closed on air
     # (fully closed they are 3.0 cm apart; on the prism 3.4-4.4 cm). 0 keeps the paper's terminals.
     missed_grasp_pinch: float = 0.032
+    # Choice, a guiding terminal, off (None) by default: the episode ends when the pinch point is more
+    # than this many metres below the prism's centre, the hand pushed down past a prism it has not
+    # pinched (greedy policies at 1 M samples timed out so, fingers open, 2-3.4 cm below it).
+    hand_below_prism: Optional[float] = None
     lift_height: float = 0.05  # eps_h = h_max: height of the prism's centre above its rest, in metres.
     cylinder_radius: float = 0.04  # Paper: a tight virtual cylinder about the start; radius a choice.
     hand_distance_max: float = 0.1  # Pinch point to prism centre beyond which the episode ends. Choice.
@@ -66,6 +71,7 @@ class LiftConfig:
 
     def __post_init__(self):
         concept.check_bonus('bonus', self.bonus, self.w_p + self.w_h, self.step_limit)
+        concept.check_positive_or_off(self, 'hand_below_prism')
 
 
 class LiftConcept(concept.ConceptDefinition):
@@ -130,6 +136,9 @@ class LiftConcept(concept.ConceptDefinition):
         if geometry.distance(world.pinch_pos, world.prism_pos) > self.config.hand_distance_max:
             return concept.Outcome.HAND_TOO_FAR
         p = self.pinch(world)
+        below = self.config.hand_below_prism
+        if below is not None and world.pinch_pos[2] < world.prism_pos[2] - below and not self.pinched(world, p):
+            return concept.Outcome.HAND_TOO_LOW
         if p < self.config.missed_grasp_pinch and not self.pinched(world, p):
             return concept.Outcome.GRASP_MISSED
         return None

@@ -16,6 +16,7 @@ from tasks.shared import concept
 from tasks.shared import constants
 from tasks.shared import geometry
 from tasks.shared import initializers
+from tasks.shared import recorded_starts
 from tasks.shared import shaping
 from tasks.shared import world as world_module
 
@@ -59,11 +60,18 @@ class StackConfig:
     grasp_slide_range: float = 0.006  # Prism slid along its long axis in the grip, +-metres.
     grasp_drop_range: float = 0.012  # Prism slid away from the palm in the grip, up to metres.
     grasp_pivot_range: float = np.radians(30.0)  # Prism turned about the finger line, +-rad.
+    # Choice, off (None) by default: an npz of physics states recorded at the network's Stack
+    # activations (`python -m launch.handoffs --concept stack --save-starts FILE`), from which
+    # recorded_start_share of the resets start instead of the parametric starts above.
+    recorded_starts: Optional[str] = None
+    recorded_start_share: float = 0.5
 
     def __post_init__(self):
         geometry.axis_indices(self.grasp_axes)
         concept.check_bonus('bonus', self.bonus, self.w_theta + self.w_d, self.step_limit)
         concept.check_positive_or_off(self, 'misaligned_height')
+        if not 0.0 <= self.recorded_start_share <= 1.0:
+            raise ValueError(f'recorded_start_share must be in [0, 1], got {self.recorded_start_share}')
 
 
 class StackConcept(concept.ConceptDefinition):
@@ -258,7 +266,15 @@ def start_state(config: StackConfig):
     grasp = ReferenceGrasps(np.linspace(*config.grasp_heights, config.num_grasps), config.grasp_pivot_range,
                             config.grasp_slide_range, config.grasp_drop_range)
 
+    recorded = None
+    if config.recorded_starts is not None:
+        recorded = recorded_starts.RecordedStarts(config.recorded_starts)
+
     def initialize(physics, world, poser, random_state):
+        if recorded is not None and random_state.uniform() < config.recorded_start_share:
+            recorded.check_model(physics.model)
+            recorded.restore(physics, random_state)
+            return
         grasp.ensure(physics, world, poser, random_state, config.finger_close_command)
         prism, cube = initializers.sample_prop_poses(random_state)
         initializers.place_props_on_table(physics, world, prism, cube)

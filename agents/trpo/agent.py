@@ -222,13 +222,30 @@ class TRPO(core.VariableSource, core.Saveable):
         self.num_steps = int(extra['num_steps'])
         self.num_episodes = int(extra['num_episodes'])
 
+    def load_weights(self, path: str) -> None:
+        """Starts from a checkpoint's policy, value function and normalizer, as fine-tuning does.
+
+        Unlike `restore`, the counters, the value optimizer and the RNG key stay this agent's, so that
+        steps and updates count the new training only.
+        """
+        fresh = self.learner.state
+        self.restore(path)
+        self.learner.state = self.learner.state._replace(
+            value_opt_state=fresh.value_opt_state, key=fresh.key, num_updates=fresh.num_updates)
+        self.num_steps = self.num_episodes = 0
+
+    @staticmethod
+    def checkpoint_config(path: str) -> trpo_config.TRPOConfig:
+        """The TRPOConfig a checkpoint was trained with."""
+        checkpoint = checkpointing.load(path, agent=AGENT_KIND,
+                                        config_cls=trpo_config.TRPOConfig)
+        return checkpointing.config_from_dict(trpo_config.TRPOConfig, checkpoint.config)
+
     @classmethod
     def from_checkpoint(cls, path: str, env_factory: workers_lib.EnvFactory,
                         seed: int = 0, num_workers: Optional[int] = None) -> 'TRPO':
         """Builds an agent with the checkpoint's config and restores its state."""
-        checkpoint = checkpointing.load(path, agent=AGENT_KIND,
-                                        config_cls=trpo_config.TRPOConfig)
-        config = checkpointing.config_from_dict(trpo_config.TRPOConfig, checkpoint.config)
+        config = cls.checkpoint_config(path)
         agent = cls(env_factory, config, seed=seed, num_workers=num_workers)
         try:
             agent.restore(path)

@@ -30,6 +30,7 @@ class Outcome(str, enum.Enum):
     DESCENDED_MISALIGNED = 'descended_misaligned'
     PRISM_LEFT_CYLINDER = 'prism_left_cylinder'  # Lift: the prism slid outside the lift cylinder.
     GRASP_MISSED = 'grasp_missed'  # Lift: the fingers closed without pinching the prism.
+    HAND_TOO_LOW = 'hand_too_low'  # Lift, optionally: the open hand pushed down below the prism.
     PRISM_TOO_FAR_FROM_CUBE = 'prism_too_far_from_cube'  # Stack.
     PRISM_TOUCHED_TABLE = 'prism_touched_table'  # Stack: the prism touched the ground.
     PRISM_OFF_TABLE = 'prism_off_table'  # Grasp-and-Stack: the prism left the workspace.

@@ -45,10 +45,17 @@ def test_record_writes_a_recording(tmp_path):
 
 def test_handoffs_compares_network_and_task_starts(tmp_path):
     out = tmp_path / 'handoffs.json'
+    starts = tmp_path / 'starts.npz'
     result = _run('launch.handoffs', '--concept', 'stack', '--concepts', 'scripted', '--episodes', '2',
-                  '--task-episodes', '3', '--seed', '0', '--set', 'start_tilt=0.0', '--json', str(out))
+                  '--task-episodes', '3', '--seed', '0', '--set', 'start_tilt=0.0', '--json', str(out),
+                  '--save-starts', str(starts))
     assert 'stack task (3 starts)' in result.stdout
     summary = json.loads(out.read_text())
+    from tasks.shared import recorded_starts  # pylint: disable=g-import-not-at-top
+    recorded = recorded_starts.RecordedStarts(str(starts))
+    assert len(recorded) >= summary['activations'] > 0  # One state per activation begun.
+    assert f'wrote {len(recorded)} stack start states' in result.stdout
+    assert recorded.command.startswith('python -m launch.handoffs --concept stack --concepts scripted')
     assert summary['task_overrides'] == {'start_tilt': 0.0}
     assert summary['activations'] == sum(summary['activation_endings'].values())
     assert summary['activations'] >= summary['network_successes']  # Every success stacked once at least.

@@ -89,3 +89,41 @@ def test_evaluate_concept_reports_the_shipped_stack(tmp_path):
     summary = json.loads(out.read_text())
     assert summary['trained_steps'] == 1000448
     assert sum(summary['outcomes'].values()) == 3
+
+
+def test_init_from_fine_tunes_the_shipped_stack_on_recorded_starts(tmp_path):
+    import numpy as np  # pylint: disable=g-import-not-at-top
+    import tasks  # pylint: disable=g-import-not-at-top
+    from agents.trpo import agent as trpo_agent  # pylint: disable=g-import-not-at-top
+    from tasks.shared import recorded_starts  # pylint: disable=g-import-not-at-top
+    env = tasks.load('stack', seed=0)
+    env.reset()
+    starts = tmp_path / 'starts.npz'
+    np.savez(starts, **recorded_starts.to_arrays([recorded_starts.physics_state(env.physics)],
+                                                 command='python -m launch.handoffs --seed 7'))
+    out = tmp_path / 'stack-ft'
+    result = _run('--concept', 'stack', '--steps', '1024', '--out', str(out), '--eval-every', '1',
+                  '--eval-episodes', '1', '--workers', '0', '--no-progress',
+                  '--init-from', 'assets/weights/stack.npz', '--set', f'recorded_starts={str(starts)!r}')
+    assert 'fine-tuning from assets/weights/stack.npz' in result.stdout
+    summary = json.loads((out / 'result.json').read_text())
+    assert summary['env_steps'] == 1024 and summary['updates'] == 1  # The new training only.
+    assert summary['init_from'] == 'assets/weights/stack.npz'
+    shipped = trpo_agent.TRPO.checkpoint_config('assets/weights/stack.npz')
+    assert summary['trpo_config']['hidden_sizes'] == list(shipped.hidden_sizes)
+
+    # Shipping it keeps the chain: the base checkpoint's provenance and how the starts were recorded.
+    dest = tmp_path / 'weights'
+    subprocess.run([sys.executable, '-m', 'launch.ship_weights', '--run', str(out), '--episodes', '1',
+                    '--dest', str(dest)], cwd=_REPO, check=True, capture_output=True, text=True, timeout=600)
+    provenance = json.loads((dest / 'stack.json').read_text())
+    base = json.loads(open(os.path.join(_REPO, 'assets', 'weights', 'stack.json')).read())
+    assert provenance['init_from_provenance'] == base
+    assert provenance['recorded_starts_command'] == 'python -m launch.handoffs --seed 7'
+
+
+def test_init_from_another_concept_is_refused(tmp_path):
+    result = _run('--concept', 'lift', '--steps', '1024', '--out', str(tmp_path / 'x'), '--workers', '0',
+                  '--no-progress', '--init-from', 'assets/weights/stack.npz', check=False)
+    assert result.returncode != 0
+    assert "checkpoint 'assets/weights/stack.npz'" in result.stderr and 'observation_size' in result.stderr

@@ -124,6 +124,21 @@ def test_lift_prism_left_cylinder():
     _assert_terminal(*_step_once(env), Outcome.PRISM_LEFT_CYLINDER)
 
 
+@pytest.mark.parametrize('below, expected', [(None, None), (0.01, Outcome.HAND_TOO_LOW)])
+def test_lift_hand_below_the_prism_is_an_optional_terminal(below, expected):
+    env = tasks.load('lift', seed=0, hand_below_prism=below)
+    env.reset()
+    prism = env.task.world_state.prism_pos.copy()
+    prism[2] = env.task.world_state.pinch_pos[2] + 0.03  # Lifted over the open hand, short of eps_h.
+    helpers.move_prism(env, prism)
+    timestep, outcome = _step_once(env)
+    assert env.task.world_state.prism_pos[2] - env.task.world_state.pinch_pos[2] > 0.01
+    if expected is None:
+        assert not timestep.last() and outcome is None
+    else:
+        _assert_terminal(timestep, outcome, expected)
+
+
 def test_lift_hand_too_far():
     env = tasks.load('lift', seed=0)
     env.reset()

@@ -1,0 +1,83 @@
+"""Start states recorded where a concept network hands a concept over, replayed as a task's starts.
+
+A concept trained only from parametric starts meets states in the network that its task never drew
+(Stack: a prism that slid in the grip on the way, a tilted hand). `python -m launch.handoffs
+--save-starts FILE` writes the full physics state (qpos, qvel, act) at every activation of a concept;
+a task given that file restores one of them at random in place of drawing a start. Every task shares
+one MJCF world, so a state recorded in `grasp_and_stack` is a state of the concept's task.
+"""
+
+import os
+
+import mujoco
+import numpy as np
+
+FORMAT = 'cnrl_suite.recorded_starts/1'
+_ARRAYS = ('qpos', 'qvel', 'act')
+
+
+def to_arrays(physics_states, command: str = '') -> dict:
+    """The npz arrays of `physics_states`, a list of (qpos, qvel, act) as `physics_state` returns, with
+    the `command` that recorded them as their provenance."""
+    if not physics_states:
+        raise ValueError('no start states to save')
+    arrays = {name: np.stack([state[i] for state in physics_states]) for i, name in enumerate(_ARRAYS)}
+    arrays['format'] = np.array(FORMAT)
+    arrays['command'] = np.array(command)
+    return arrays
+
+
+class RecordedStarts:
+    """The start states in one file, checked against the model they will be restored into."""
+
+    def __init__(self, path: str):
+        if not os.path.exists(path):
+            raise FileNotFoundError(f'recorded starts {path!r} do not exist; write them with '
+                                    '`python -m launch.handoffs --save-starts`')
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                stored = {name: data[name] for name in data.files}
+        except (OSError, ValueError) as e:
+            raise ValueError(f'recorded starts {path!r} are corrupt or not an npz file ({e})') from e
+        if str(stored.get('format', '')) != FORMAT:
+            raise ValueError(f'{path!r} is not a recorded-starts file (format {stored.get("format")!r}, '
+                             f'expected {FORMAT!r})')
+        missing = [name for name in _ARRAYS if name not in stored]
+        if missing:
+            raise ValueError(f'recorded starts {path!r} lack arrays {missing}')
+        counts = {stored[name].shape[0] for name in _ARRAYS}
+        if len(counts) != 1 or not counts.pop():
+            raise ValueError(f'recorded starts {path!r} hold no states or arrays of unequal length')
+        for name in ('qpos', 'qvel'):
+            if not np.all(np.isfinite(stored[name])):
+                raise ValueError(f'recorded starts {path!r} hold non-finite {name}')
+        self.path = path
+        self.command = str(stored.get('command', ''))  # How the states were recorded.
+        self.qpos, self.qvel, self.act = (stored[name] for name in _ARRAYS)
+
+    def __len__(self):
+        return self.qpos.shape[0]
+
+    def check_model(self, model) -> None:
+        """Raises ValueError unless the states have this model's sizes."""
+        sizes = {'qpos': model.nq, 'qvel': model.nv, 'act': model.na}
+        for name, size in sizes.items():
+            if getattr(self, name).shape[1] != size:
+                raise ValueError(f'recorded starts {self.path!r} have {name} of size '
+                                 f'{getattr(self, name).shape[1]}, this model {size}: they were '
+                                 'recorded in another world')
+
+    def restore(self, physics, random_state) -> int:
+        """Sets `physics` to one recorded state drawn at random; returns its index."""
+        index = random_state.randint(len(self))
+        physics.data.qpos[:] = self.qpos[index]
+        physics.data.qvel[:] = self.qvel[index]
+        if self.act.shape[1]:
+            physics.data.act[:] = self.act[index]
+        mujoco.mj_forward(physics.model.ptr, physics.data.ptr)
+        return index
+
+
+def physics_state(physics):
+    """(qpos, qvel, act) of `physics`, copied."""
+    return physics.data.qpos.copy(), physics.data.qvel.copy(), physics.data.act.copy()
