@@ -51,7 +51,7 @@ def load_progress(path: str, settings: dict, checkpoint: str):
     if not (os.path.exists(path) and os.path.exists(checkpoint)):
         return None
     stored = read_json(path)
-    if stored.get('settings') != settings:
+    if stored.get('settings') != json.loads(json.dumps(settings)):  # As stored: tuples become lists.
         raise ValueError(f'{os.path.dirname(path)} holds a run with {stored.get("settings")}, not '
                          f'{settings}; use another --out')
     return stored

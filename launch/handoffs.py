@@ -2,7 +2,7 @@
 
   python -m launch.handoffs --concept stack --network multilevel --concepts learned \
       --episodes 300 --seed 2000 [--task-episodes 200] [--set KEY=VALUE ...] [--json PATH] \
-      [--save-starts FILE.npz]
+      [--save-starts FILE.npz] [--selector-checkpoint DQN.npz] [--grasp-checkpoint DQN.npz]
 
 A concept trained in its own task only works in a network if the task's starts cover the states the
 network hands it. This runs the network's episodes and records the world at every activation of
@@ -15,7 +15,8 @@ definition has them (Orient's and Stack's distance, theta_xy and theta_z).
 
 `--save-starts` also writes the full physics state at every activation's start, which a task replays
 as its starts (Stack's `--set recorded_starts=FILE`): the concept then trains on the states the network
-really hands it.
+really hands it. `--selector-checkpoint` and `--grasp-checkpoint` run the network with trained
+selectors, as `launch.evaluate` does, since a trained root hands over in other states than its rule.
 """
 
 import argparse
@@ -30,6 +31,7 @@ from agents import checkpointing
 from cnrl_suite import hierarchy
 from cnrl_suite import library
 from launch import common
+from launch import evaluate
 import tasks
 from tasks.shared import constants
 from tasks.shared import geometry
@@ -82,8 +84,9 @@ class _ActivationRecorder:
                     self._open = None
 
 
-def network_starts(concept_name, network_name, concept_source, episodes, seed):
-    network = library.build(network_name, concept_source)
+def network_starts(concept_name, network_name, concept_source, episodes, seed, policies=None):
+    """`policies`: trained selectors as `launch.evaluate.selector_policies` gives them (default: rules)."""
+    network = library.build(network_name, concept_source, **(policies or {}))
     if concept_name not in network.nodes or network[concept_name].is_selector:
         controls = sorted(n for n in network.nodes if not network[n].is_selector)
         raise ValueError(f'{concept_name!r} is not a control concept of the {network_name} network '
@@ -128,6 +131,7 @@ def main(argv=None):
     parser.add_argument('--seed', type=int, default=2000)
     parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                         help="override a field of the concept's task config (repeatable)")
+    evaluate.add_checkpoint_arguments(parser)
     parser.add_argument('--json', default=None)
     parser.add_argument('--save-starts', default=None, metavar='FILE.npz',
                         help="write the physics state at each of the network's activations of --concept")
@@ -138,16 +142,19 @@ def main(argv=None):
     try:
         overrides = common.parse_overrides(args.set)
         tasks.make_config(args.concept, **overrides)
-    except (argparse.ArgumentTypeError, ValueError, TypeError) as e:
+        policies = evaluate.selector_policies(evaluate.checkpoints_from_arguments(args), args.network,
+                                              args.concepts, 'mask')
+    except (argparse.ArgumentTypeError, ValueError, TypeError, checkpointing.CheckpointError) as e:
         parser.error(str(e))
     recorder, successes = network_starts(args.concept, args.network, args.concepts, args.episodes,
-                                         args.seed)
+                                         args.seed, policies)
     in_network = recorder.activations
     in_task = task_starts(args.concept, args.task_episodes, args.seed, overrides)
     endings = collections.Counter(outcome for _, _, outcome in in_network)
     succeeded = [start for start, _, outcome in in_network if outcome == Outcome.SUCCESS.value]
     failed = [(start, end) for start, end, outcome in in_network if outcome != Outcome.SUCCESS.value]
     result = dict(concept=args.concept, network=args.network, concepts=args.concepts,
+                  root_policy=args.selector_checkpoint or 'rule', grasp_policy=args.grasp_checkpoint or 'rule',
                   episodes=args.episodes, seed=args.seed, task_overrides=overrides, network_successes=successes,
                   activations=len(in_network), activation_endings=dict(endings.most_common()),
                   percentiles=list(PERCENTILES), task=percentiles(in_task),

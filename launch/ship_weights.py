@@ -81,8 +81,8 @@ def main(argv=None):
         provenance['init_from'] = settings['init_from']
         provenance['init_from_provenance'] = common.read_json(base_json) if os.path.exists(base_json) else None
     if overrides.get('recorded_starts'):
-        provenance['recorded_starts_command'] = recorded_starts.RecordedStarts(
-            overrides['recorded_starts']).command
+        provenance['recorded_starts_commands'] = recorded_starts.RecordedStarts(
+            overrides['recorded_starts']).commands
     common.write_json_atomically(os.path.join(args.dest, f'{concept}.json'), provenance)
     print(f'shipped {weights} and {concept}.json')
     return provenance

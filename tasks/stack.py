@@ -7,7 +7,7 @@ with moderate force).
 
 import collections
 import dataclasses
-from typing import Optional
+from typing import Optional, Tuple, Union
 
 import mujoco
 import numpy as np
@@ -61,9 +61,9 @@ class StackConfig:
     grasp_drop_range: float = 0.012  # Prism slid away from the palm in the grip, up to metres.
     grasp_pivot_range: float = np.radians(30.0)  # Prism turned about the finger line, +-rad.
     # Choice, off (None) by default: an npz of physics states recorded at the network's Stack
-    # activations (`python -m launch.handoffs --concept stack --save-starts FILE`), from which
-    # recorded_start_share of the resets start instead of the parametric starts above.
-    recorded_starts: Optional[str] = None
+    # activations (`python -m launch.handoffs --concept stack --save-starts FILE`), or a tuple of them,
+    # from which recorded_start_share of the resets start instead of the parametric starts above.
+    recorded_starts: Optional[Union[str, Tuple[str, ...]]] = None
     recorded_start_share: float = 0.5
 
     def __post_init__(self):

@@ -27,33 +27,47 @@ def to_arrays(physics_states, command: str = '') -> dict:
     return arrays
 
 
-class RecordedStarts:
-    """The start states in one file, checked against the model they will be restored into."""
+def _load(path: str) -> dict:
+    """The arrays of one recorded-starts file, checked for format, completeness and finiteness."""
+    if not os.path.exists(path):
+        raise FileNotFoundError(f'recorded starts {path!r} do not exist; write them with '
+                                '`python -m launch.handoffs --save-starts`')
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            stored = {name: data[name] for name in data.files}
+    except (OSError, ValueError) as e:
+        raise ValueError(f'recorded starts {path!r} are corrupt or not an npz file ({e})') from e
+    if str(stored.get('format', '')) != FORMAT:
+        raise ValueError(f'{path!r} is not a recorded-starts file (format {stored.get("format")!r}, '
+                         f'expected {FORMAT!r})')
+    missing = [name for name in _ARRAYS if name not in stored]
+    if missing:
+        raise ValueError(f'recorded starts {path!r} lack arrays {missing}')
+    counts = {stored[name].shape[0] for name in _ARRAYS}
+    if len(counts) != 1 or not counts.pop():
+        raise ValueError(f'recorded starts {path!r} hold no states or arrays of unequal length')
+    for name in ('qpos', 'qvel'):
+        if not np.all(np.isfinite(stored[name])):
+            raise ValueError(f'recorded starts {path!r} hold non-finite {name}')
+    return stored
 
-    def __init__(self, path: str):
-        if not os.path.exists(path):
-            raise FileNotFoundError(f'recorded starts {path!r} do not exist; write them with '
-                                    '`python -m launch.handoffs --save-starts`')
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                stored = {name: data[name] for name in data.files}
-        except (OSError, ValueError) as e:
-            raise ValueError(f'recorded starts {path!r} are corrupt or not an npz file ({e})') from e
-        if str(stored.get('format', '')) != FORMAT:
-            raise ValueError(f'{path!r} is not a recorded-starts file (format {stored.get("format")!r}, '
-                             f'expected {FORMAT!r})')
-        missing = [name for name in _ARRAYS if name not in stored]
-        if missing:
-            raise ValueError(f'recorded starts {path!r} lack arrays {missing}')
-        counts = {stored[name].shape[0] for name in _ARRAYS}
-        if len(counts) != 1 or not counts.pop():
-            raise ValueError(f'recorded starts {path!r} hold no states or arrays of unequal length')
-        for name in ('qpos', 'qvel'):
-            if not np.all(np.isfinite(stored[name])):
-                raise ValueError(f'recorded starts {path!r} hold non-finite {name}')
-        self.path = path
-        self.command = str(stored.get('command', ''))  # How the states were recorded.
-        self.qpos, self.qvel, self.act = (stored[name] for name in _ARRAYS)
+
+class RecordedStarts:
+    """The start states in one file or several, checked against the model they will be restored into."""
+
+    def __init__(self, paths):
+        paths = (paths,) if isinstance(paths, str) else tuple(paths)
+        if not paths:
+            raise ValueError('recorded starts name no file')
+        files = [_load(path) for path in paths]
+        for name in _ARRAYS:
+            widths = {f[name].shape[1] for f in files}
+            if len(widths) != 1:
+                raise ValueError(f'recorded starts {list(paths)} have {name} of sizes {sorted(widths)}: '
+                                 'they were recorded in different worlds')
+        self.path = paths[0] if len(paths) == 1 else list(paths)
+        self.commands = [str(f.get('command', '')) for f in files]  # How each file was recorded.
+        self.qpos, self.qvel, self.act = (np.concatenate([f[name] for f in files]) for name in _ARRAYS)
 
     def __len__(self):
         return self.qpos.shape[0]

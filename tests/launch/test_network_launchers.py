@@ -55,7 +55,7 @@ def test_handoffs_compares_network_and_task_starts(tmp_path):
     recorded = recorded_starts.RecordedStarts(str(starts))
     assert len(recorded) >= summary['activations'] > 0  # One state per activation begun.
     assert f'wrote {len(recorded)} stack start states' in result.stdout
-    assert recorded.command.startswith('python -m launch.handoffs --concept stack --concepts scripted')
+    assert recorded.commands[0].startswith('python -m launch.handoffs --concept stack --concepts scripted')
     assert summary['task_overrides'] == {'start_tilt': 0.0}
     assert summary['activations'] == sum(summary['activation_endings'].values())
     assert summary['activations'] >= summary['network_successes']  # Every success stacked once at least.
@@ -184,3 +184,12 @@ def test_main_job_trains_both_selectors_and_says_where_its_outputs_are(tmp_path)
     for name in ('episode.rrd', 'bench_env.json', 'selector/learning_curve.png'):
         assert (out / name).exists(), name
         assert str(out / name) in result.stdout, name
+
+
+def test_handoffs_names_a_missing_selector_checkpoint(tmp_path):
+    missing = str(tmp_path / 'dqn.npz')
+    result = subprocess.run(_command('launch.handoffs', '--concept', 'stack', '--concepts', 'scripted',
+                                     '--episodes', '1', '--selector-checkpoint', missing), cwd=_REPO,
+                            capture_output=True, text=True, timeout=600)
+    assert result.returncode != 0
+    assert f"checkpoint '{missing}'" in result.stderr

@@ -119,7 +119,7 @@ def test_init_from_fine_tunes_the_shipped_stack_on_recorded_starts(tmp_path):
     provenance = json.loads((dest / 'stack.json').read_text())
     base = json.loads(open(os.path.join(_REPO, 'assets', 'weights', 'stack.json')).read())
     assert provenance['init_from_provenance'] == base
-    assert provenance['recorded_starts_command'] == 'python -m launch.handoffs --seed 7'
+    assert provenance['recorded_starts_commands'] == ['python -m launch.handoffs --seed 7']
 
 
 def test_init_from_another_concept_is_refused(tmp_path):
@@ -127,3 +127,13 @@ def test_init_from_another_concept_is_refused(tmp_path):
                   '--no-progress', '--init-from', 'assets/weights/stack.npz', check=False)
     assert result.returncode != 0
     assert "checkpoint 'assets/weights/stack.npz'" in result.stderr and 'observation_size' in result.stderr
+
+
+def test_progress_with_tuple_overrides_resumes(tmp_path):
+    from launch import common  # pylint: disable=g-import-not-at-top
+    settings = dict(concept='stack', seed=0, overrides={'recorded_starts': ('a.npz', 'b.npz')})
+    checkpoint = tmp_path / 'trpo.npz'
+    checkpoint.write_bytes(b'')
+    common.write_json_atomically(str(tmp_path / 'progress.json'), dict(settings=settings))
+    stored = common.load_progress(str(tmp_path / 'progress.json'), settings, str(checkpoint))
+    assert stored['settings']['overrides']['recorded_starts'] == ['a.npz', 'b.npz']

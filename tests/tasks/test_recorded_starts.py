@@ -77,3 +77,23 @@ def test_non_finite_states_are_refused(tmp_path):
 def test_share_outside_the_unit_interval_is_refused():
     with pytest.raises(ValueError, match=r'recorded_start_share must be in \[0, 1\], got 1.5'):
         tasks.make_config('stack', recorded_start_share=1.5)
+
+
+def test_several_files_are_one_pool(tmp_path):
+    first, states = _record(tmp_path, num_states=2)
+    (tmp_path / 'more').mkdir()
+    second, more = _record(tmp_path / 'more', num_states=3, seed=5)
+    pool = recorded_starts.RecordedStarts((first, second))
+    assert len(pool) == 5 and len(pool.commands) == 2
+    np.testing.assert_array_equal(pool.qpos, np.stack([q for q, _, _ in states + more]))
+    env = tasks.load('stack', seed=2, recorded_starts=(first, second), recorded_start_share=1.0)
+    env.reset()
+    assert tuple(env.physics.data.qpos) in {tuple(q) for q, _, _ in states + more}
+
+
+def test_files_of_different_worlds_are_refused(tmp_path):
+    first, _ = _record(tmp_path, num_states=1)
+    other = tmp_path / 'other.npz'
+    np.savez(other, **recorded_starts.to_arrays([(np.zeros(4), np.zeros(3), np.zeros(0))]))
+    with pytest.raises(ValueError, match='qpos of sizes \\[4, 23\\]: they were recorded in different'):
+        recorded_starts.RecordedStarts((first, str(other)))
