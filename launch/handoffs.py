@@ -14,7 +14,7 @@ in the pinch frame and its turn about the finger line, and the concept's own err
 definition has them (Orient's and Stack's distance, theta_xy and theta_z).
 
 `--save-starts` also writes the full physics state at every activation's start, which a task replays
-as its starts (Stack's `--set recorded_starts=FILE`): the concept then trains on the states the network
+as its starts (Stack's `--set "recorded_starts='FILE'"`): the concept then trains on the states the network
 really hands it. `--selector-checkpoint` and `--grasp-checkpoint` run the network with trained
 selectors, as `launch.evaluate` does, since a trained root hands over in other states than its rule.
 """
@@ -171,6 +171,8 @@ def main(argv=None):
         common.write_json_atomically(args.json, result)
         print(f'wrote {args.json}')
     if args.save_starts:
+        if not recorder.physics_states:
+            parser.error(f'{args.concept} never started in {args.episodes} episodes: no start states to save')
         command = ' '.join(['python -m launch.handoffs'] + [shlex.quote(a) for a in argv])
         arrays = recorded_starts.to_arrays(recorder.physics_states, command)
         os.makedirs(os.path.dirname(os.path.abspath(args.save_starts)), exist_ok=True)
