@@ -52,6 +52,14 @@ def checkpoints_from_arguments(args) -> dict:
     return {library.ROOT: args.selector_checkpoint, library.GRASP: args.grasp_checkpoint}
 
 
+def policy_summary(args) -> dict:
+    """Which policy each of the network's selectors ran, for a launcher's JSON (Grasp: multilevel only)."""
+    summary = {'root_policy': args.selector_checkpoint or 'rule'}
+    if args.network == 'multilevel':
+        summary['grasp_policy'] = args.grasp_checkpoint or 'rule'
+    return summary
+
+
 def _failure_cause(terminations, selectors) -> str:
     """The last control concept that ended short of success in a failed episode, and how."""
     for termination in reversed(terminations):
@@ -111,9 +119,7 @@ def main(argv=None):
         parser.error(str(e))
     result = evaluate(args.network, args.concepts, args.episodes, args.seed, policies, args.invalid_child,
                       progress=not args.no_progress)
-    result['root_policy'] = args.selector_checkpoint or 'rule'
-    if args.network == 'multilevel':
-        result['grasp_policy'] = args.grasp_checkpoint or 'rule'
+    result.update(policy_summary(args))
     print(f'{result["successes"]}/{result["episodes"]} succeeded ({100 * result["success_rate"]:.1f}%), '
           f'{result["env_steps"]} env steps, {result["steps_per_second"]:.0f} steps/s, '
           f'{result["ik_solves_per_episode"]:.1f} IK solves per episode')

@@ -154,7 +154,7 @@ def main(argv=None):
     succeeded = [start for start, _, outcome in in_network if outcome == Outcome.SUCCESS.value]
     failed = [(start, end) for start, end, outcome in in_network if outcome != Outcome.SUCCESS.value]
     result = dict(concept=args.concept, network=args.network, concepts=args.concepts,
-                  root_policy=args.selector_checkpoint or 'rule', grasp_policy=args.grasp_checkpoint or 'rule',
+                  **evaluate.policy_summary(args),
                   episodes=args.episodes, seed=args.seed, task_overrides=overrides, network_successes=successes,
                   activations=len(in_network), activation_endings=dict(endings.most_common()),
                   percentiles=list(PERCENTILES), task=percentiles(in_task),

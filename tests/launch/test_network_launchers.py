@@ -57,6 +57,7 @@ def test_handoffs_compares_network_and_task_starts(tmp_path):
     assert f'wrote {len(recorded)} stack start states' in result.stdout
     assert recorded.commands[0].startswith('python -m launch.handoffs --concept stack --concepts scripted')
     assert summary['task_overrides'] == {'start_tilt': 0.0}
+    assert summary['root_policy'] == summary['grasp_policy'] == 'rule'
     assert summary['activations'] == sum(summary['activation_endings'].values())
     assert summary['activations'] >= summary['network_successes']  # Every success stacked once at least.
     assert max(summary['task']['hand_tilt_deg']) < 0.1  # Untilted: the hand points straight down.
