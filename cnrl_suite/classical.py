@@ -41,20 +41,36 @@ class Kinematics:
         self.world.bind(self.physics)
         self._poser = initializers.ArmPoser(self.world)
         self.solves = 0  # How many IK solves this process has done (the README reports per episode).
+        self.retries = 0  # How many of them stalled and were solved again from the home pose.
 
-    def solve(self, world, pinch_pos, yaw=None, num_joints=None) -> np.ndarray:
-        """Arm joint angles reaching `pinch_pos`, pointing down at `yaw` (free if None), from the current
-        joints of `world` so that the solution stays near the arm's configuration."""
+    def solve(self, world, pinch_pos, yaw=None, num_joints=None, start=None) -> np.ndarray:
+        """Arm joint angles reaching `pinch_pos`, pointing down at `yaw` (free if None).
+
+        The solve starts from `start` (six arm angles; the current joints of `world` by default) so that
+        the solution stays near that configuration. Started near a wrist singularity the solver can
+        stall centimetres short (3% of Staging-2's carries in the two-level network); then it solves
+        again from the home pose and keeps the better of the two.
+        """
         self.solves += 1
         quat = None if yaw is None else initializers.pinch_down_quat(yaw)
+        start = world.joint_pos[_ARM] if start is None else np.asarray(start)
         self.physics.data.qpos[self.world.indices['qpos']] = world.joint_pos
+        pinch_pos = np.asarray(pinch_pos)
         # An unreachable target is normal here (the controller servos towards the closest pose), so
         # dm_control's "failed to converge" warning is silenced for the call.
         verbosity = absl_logging.get_verbosity()
         absl_logging.set_verbosity(absl_logging.ERROR)
         try:
-            return self._poser.solve(self.physics, np.asarray(pinch_pos), quat, start_qpos=world.joint_pos[_ARM],
-                                     num_joints=num_joints, require_success=False)
+            qpos, converged, error = self._poser.solve_with_error(self.physics, pinch_pos, quat, start,
+                                                                  num_joints)
+            if converged:
+                return qpos
+            self.retries += 1
+            home = start.copy()
+            home[:num_joints] = constants.HOME_ARM_QPOS[:num_joints]
+            retry, _, retry_error = self._poser.solve_with_error(self.physics, pinch_pos, quat, home,
+                                                                 num_joints)
+            return retry if retry_error < error else qpos
         finally:
             absl_logging.set_verbosity(verbosity)
 
@@ -204,8 +220,14 @@ class _Waypoints:
         self._targets = []  # (pinch point, joint angles)
 
     def plan(self, world, points, yaw):
+        """Solves each point from the previous one's angles, so that consecutive targets stay on one
+        branch of the arm's solutions (solved each from the current joints, the wrist could take the
+        long way round between them)."""
         kinematics = shared_kinematics()
-        self._targets = [(p, kinematics.solve(world, p, yaw)) for p in points]
+        self._targets, joints = [], world.joint_pos[_ARM]
+        for point in points:
+            joints = kinematics.solve(world, point, yaw, start=joints)
+            self._targets.append((point, joints))
 
     def _arrived(self, world, target):
         point, joints = target
@@ -213,6 +235,12 @@ class _Waypoints:
             return False
         return (self._joint_tolerance is None
                 or np.max(np.abs(wrap(joints[_ARM] - world.joint_pos[_ARM]))) < self._joint_tolerance)
+
+    def settled_at_end(self, world, joint_tolerance=0.02) -> bool:
+        """Whether only the last target is left and every arm joint is within `joint_tolerance`
+        radians of its IK angles: the servo has done what it can."""
+        return (len(self._targets) == 1
+                and np.max(np.abs(wrap(self._targets[0][1][_ARM] - world.joint_pos[_ARM]))) < joint_tolerance)
 
     def __call__(self, world):
         while len(self._targets) > 1 and self._arrived(world, self._targets[0]):
@@ -247,9 +275,14 @@ class Staging2Controller:
         target = self._definition.target(world)
         lift_to = np.array([*world.prism_bottom_pos[:2], max(self._clearance, target[2])])
         above = np.array([*target[:2], max(self._clearance, target[2])])
-        self._path.plan(world, [lift_to + offset, above + offset, target + offset], yaw=pinch_yaw(world))
+        self._yaw = pinch_yaw(world)
+        self._path.plan(world, [lift_to + offset, above + offset, target + offset], yaw=self._yaw)
 
     def __call__(self, world):
+        if self._path.settled_at_end(world) and not self._definition.succeeded(world, None):
+            # The prism swung in the grip on a long carry (up to 3 cm): aim again with its offset now.
+            offset = world.pinch_pos - world.prism_bottom_pos
+            self._path.plan(world, [self._definition.target(world) + offset], yaw=self._yaw)
         return self._path(world)
 
 

@@ -8,6 +8,7 @@ from cnrl_suite import classical
 from cnrl_suite import concepts
 from cnrl_suite import network as network_module
 from cnrl_suite import transforms
+from cnrl_suite import validity
 from tasks import grasp as grasp_module
 from tasks import grasp_and_stack
 from tasks import lift
@@ -31,6 +32,14 @@ _ORIENT = orient.OrientConcept()
 _LIFT = lift.LiftConcept()
 _FULL = grasp_and_stack.GraspAndStackConcept()
 _NEAR_PRISM = 0.12  # Pinch point to prism within which the rules grasp rather than stage, metres.
+
+# Validity regions: 'training' as each concept was trained; 'deployment' narrows where some may start.
+REGIONS = ('deployment', 'training')
+# Stack's task starts the prism's bottom 3-7 cm from the cube's top (start_height 5 cm, start_range 2 cm)
+# and its recorded hand-offs at 4.5-5.2 cm; a trained root that skips Staging-2 hands it the prism up
+# to 25 cm away, where it fails more often. Deployed, it may start within 8 cm, and run as trained.
+STACK_START_DISTANCE = 0.08
+DEPLOYMENT_START_CHANGES = {'stack': {'d_max': STACK_START_DISTANCE}}
 
 
 def staging_concepts():
@@ -57,14 +66,24 @@ def scripted_control_concepts():
     ]
 
 
-def control_concepts(source: str):
+def control_concepts(source: str, regions: str = 'deployment'):
+    """Orient, Lift and Stack from `source`, with their `regions` validity regions."""
+    if regions not in REGIONS:
+        raise ValueError(f'unknown validity regions {regions!r}; valid choices are {", ".join(REGIONS)}')
     if source == 'scripted':
-        return scripted_control_concepts()
-    if source in ('learned', 'mixed'):
+        out = scripted_control_concepts()
+    elif source in ('learned', 'mixed'):
         from cnrl_suite import learned  # pylint: disable=g-import-not-at-top
         fallback = {c.name: c for c in scripted_control_concepts()} if source == 'mixed' else None
-        return learned.learned_control_concepts(fallback=fallback)
-    raise ValueError(f'unknown concept source {source!r}; valid sources are {", ".join(CONCEPT_SOURCES)}')
+        out = learned.learned_control_concepts(fallback=fallback)
+    else:
+        raise ValueError(f'unknown concept source {source!r}; valid sources are {", ".join(CONCEPT_SOURCES)}')
+    if regions == 'deployment':
+        for concept in out:
+            if concept.name in DEPLOYMENT_START_CHANGES:
+                concept.validity = validity.ValidityRegion(
+                    concept.definition, start_changes=DEPLOYMENT_START_CHANGES[concept.name])
+    return out
 
 
 def _first_legal(preferences, children, legal):
@@ -108,9 +127,10 @@ def _invalid_child(invalid_child, selector: str) -> str:
 
 
 def multilevel(concept_source: str = 'scripted', root_policy=None, grasp_policy=None,
-               invalid_child='mask') -> network_module.ConceptNetwork:
+               invalid_child='mask', regions='deployment') -> network_module.ConceptNetwork:
     """The paper's two-level network. Policies default to the fixed rules; `invalid_child` is 'mask'
-    or 'noop' for both selectors, or {selector name: mode} (those left out mask)."""
+    or 'noop' for both selectors, or {selector name: mode} (those left out mask); `regions` is
+    'deployment' or 'training' (`REGIONS`)."""
     grasp_policy = grasp_policy or rule_selector(
         GRASP_CHILDREN, lambda world, legal: _first_legal(_grasp_order(world), GRASP_CHILDREN, legal))
     root_policy = root_policy or rule_selector(
@@ -122,13 +142,13 @@ def multilevel(concept_source: str = 'scripted', root_policy=None, grasp_policy=
         concepts.SelectorConcept(grasp_module.GraspConcept(), GRASP_CHILDREN, grasp_policy,
                                  invalid_child=_invalid_child(invalid_child, GRASP)),
         *staging_concepts(),
-        *control_concepts(concept_source),
+        *control_concepts(concept_source, regions),
     ]
     return network_module.ConceptNetwork(ROOT, nodes)
 
 
-def flat(concept_source: str = 'scripted', root_policy=None,
-         invalid_child='mask') -> network_module.ConceptNetwork:
+def flat(concept_source: str = 'scripted', root_policy=None, invalid_child='mask',
+         regions='deployment') -> network_module.ConceptNetwork:
     """The paper's single-level network: one selector over all five control concepts."""
     root_policy = root_policy or rule_selector(FLAT_CHILDREN, _stage_rule(FLAT_CHILDREN, _grasp_order))
     nodes = [
@@ -136,7 +156,7 @@ def flat(concept_source: str = 'scripted', root_policy=None,
                                  invalid_child=_invalid_child(invalid_child, ROOT),
                                  state_transform=selector_state()),
         *staging_concepts(),
-        *control_concepts(concept_source),
+        *control_concepts(concept_source, regions),
     ]
     return network_module.ConceptNetwork(ROOT, nodes)
 

@@ -48,6 +48,13 @@ def add_checkpoint_arguments(parser):
                         help="multilevel: a train_selector DQN checkpoint for Grasp (default: its rule)")
 
 
+def add_regions_argument(parser):
+    parser.add_argument('--regions', choices=library.REGIONS, default='deployment',
+                        help="validity regions: 'deployment' (Stack may start only within "
+                             f"{library.STACK_START_DISTANCE * 100:.0f} cm of the cube, as trained) or "
+                             "'training' (each concept's training region)")
+
+
 def checkpoints_from_arguments(args) -> dict:
     return {library.ROOT: args.selector_checkpoint, library.GRASP: args.grasp_checkpoint}
 
@@ -69,9 +76,10 @@ def _failure_cause(terminations, selectors) -> str:
 
 
 def evaluate(network_name, concept_source, episodes, seed, policies=None, invalid_child='mask',
-             progress=True):
+             progress=True, regions='deployment'):
     """`policies`: `library.build` keyword arguments for trained selectors (`selector_policies`)."""
-    network = library.build(network_name, concept_source, invalid_child=invalid_child, **(policies or {}))
+    network = library.build(network_name, concept_source, invalid_child=invalid_child, regions=regions,
+                            **(policies or {}))
     loop = hierarchy.HierarchicalLoop(network, tasks.load('grasp_and_stack', seed=seed), keep_trace=False)
     selectors = {s.name for s in network.selectors}
     failures, causes = collections.Counter(), collections.Counter()
@@ -91,7 +99,7 @@ def evaluate(network_name, concept_source, episodes, seed, policies=None, invali
         concept_steps.update(summary.concept_steps)
     seconds = time.perf_counter() - start
     return dict(network=network_name, concepts=concept_source, seed=seed, invalid_child=invalid_child,
-                episodes=episodes, successes=successes, success_rate=successes / episodes,
+                regions=regions, episodes=episodes, successes=successes, success_rate=successes / episodes,
                 env_steps=loop.env_steps, failures=dict(failures), failure_causes=dict(causes.most_common()),
                 activations=dict(activations),
                 concept_steps=dict(concept_steps), decisions=dict(loop.decisions),
@@ -106,6 +114,7 @@ def main(argv=None):
     parser.add_argument('--episodes', type=int, default=100)
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--invalid-child', choices=('mask', 'noop'), default='mask')
+    add_regions_argument(parser)
     add_checkpoint_arguments(parser)
     parser.add_argument('--json', default=None)
     parser.add_argument('--no-progress', action='store_true')
@@ -118,7 +127,7 @@ def main(argv=None):
     except (ValueError, checkpointing.CheckpointError) as e:
         parser.error(str(e))
     result = evaluate(args.network, args.concepts, args.episodes, args.seed, policies, args.invalid_child,
-                      progress=not args.no_progress)
+                      progress=not args.no_progress, regions=args.regions)
     result.update(policy_summary(args))
     print(f'{result["successes"]}/{result["episodes"]} succeeded ({100 * result["success_rate"]:.1f}%), '
           f'{result["env_steps"]} env steps, {result["steps_per_second"]:.0f} steps/s, '

@@ -56,11 +56,13 @@ SUCCESS_TARGET = 0.95
 _EVAL_SEED_OFFSET = 10_000  # Evaluation episodes draw their starts from a separate seed.
 
 
-def evaluate(network_name, concept_source, invalid_child, policies, selector, seed, episodes):
+def evaluate(network_name, concept_source, invalid_child, policies, selector, seed, episodes,
+             regions='deployment'):
     """Greedy episodes of the network with `policies` (`library.build` keyword arguments) on its
     selectors: (the share of `selector`'s activations that succeeded, the task's success rate, mean
     return, steps). For the root the two rates are the same."""
-    network = library.build(network_name, concept_source, invalid_child=invalid_child, **policies)
+    network = library.build(network_name, concept_source, invalid_child=invalid_child, regions=regions,
+                            **policies)
     loop = hierarchy.HierarchicalLoop(network, tasks.load('grasp_and_stack', seed=seed), keep_trace=False)
     successes, returns, activations, activation_successes = 0, 0.0, 0, 0
     for _ in range(episodes):
@@ -108,6 +110,7 @@ def main(argv=None):
     parser.add_argument('--eval-invalid-child', choices=('mask', 'noop'), default='mask',
                         help='how evaluation episodes treat children outside their validity region: '
                              'a deployed network masks them out by default')
+    evaluate_module.add_regions_argument(parser)
     parser.add_argument('--stop-at-target', action='store_true',
                         help='stop at the first evaluation that reaches 95%% success')
     parser.add_argument('--selector', default=library.ROOT,
@@ -140,7 +143,7 @@ def main(argv=None):
     checkpoint = os.path.join(args.out, 'dqn.npz')
     progress_path = os.path.join(args.out, 'progress.json')
     settings = dict(network=args.network, concepts=args.concepts, invalid_child=args.invalid_child,
-                    eval_invalid_child=args.eval_invalid_child, seed=args.seed)
+                    eval_invalid_child=args.eval_invalid_child, regions=args.regions, seed=args.seed)
     if args.selector != library.ROOT:  # Only where they differ from the default, so that runs from
         settings['selector'] = args.selector  # before these options resume.
     if args.grasp_checkpoint:
@@ -151,7 +154,7 @@ def main(argv=None):
     # Selectors other than the one trained keep their fixed rules, or the frozen checkpoint given, and
     # act as deployed, masking children outside their regions; only the trained one may pick those.
     network = library.build(args.network, args.concepts, invalid_child={args.selector: args.invalid_child},
-                            **frozen)
+                            regions=args.regions, **frozen)
     loop = hierarchy.HierarchicalLoop(network, tasks.load('grasp_and_stack', seed=args.seed),
                                       keep_trace=False)
     environment = hierarchy.SelectorEnvironment(loop, args.selector)
@@ -177,7 +180,7 @@ def main(argv=None):
         policies = dict(frozen, **{library.policy_keyword(args.network, args.selector): policy})
         rate, task_rate, mean_return, steps = evaluate(
             args.network, args.concepts, args.eval_invalid_child, policies, args.selector,
-            args.seed + _EVAL_SEED_OFFSET + progress['episodes'], args.eval_episodes)
+            args.seed + _EVAL_SEED_OFFSET + progress['episodes'], args.eval_episodes, args.regions)
         progress['eval_env_steps'] += steps
         progress['evaluations'].append(dict(
             episodes=progress['episodes'], env_steps=progress['env_steps'],

@@ -66,6 +66,15 @@ class ArmPoser:
           require_success: raise `EpisodeInitializationError` (so composer redraws the start) if the
             solve does not converge; controllers pass False and servo towards the best pose found.
         """
+        arm_qpos, converged, error = self.solve_with_error(physics, pinch_pos, pinch_quat, start_qpos,
+                                                           num_joints)
+        if require_success and not converged:
+            raise composer.EpisodeInitializationError(
+                f'IK did not reach pinch position {np.round(pinch_pos, 3)} (error {error:.2g})')
+        return arm_qpos
+
+    def solve_with_error(self, physics, pinch_pos, pinch_quat, start_qpos=None, num_joints=None):
+        """(six arm joint angles, whether the solve converged, its residual): `solve` without raising."""
         if self._scratch is None:
             self._scratch = physics.copy(share_model=True)
         scratch = self._scratch
@@ -78,10 +87,8 @@ class ArmPoser:
             scratch, self._world.hand.pinch_site.full_identifier, target_pos=pinch_pos,
             target_quat=pinch_quat, joint_names=joint_names, tol=_IK_TOLERANCE,
             max_steps=_IK_MAX_STEPS, inplace=True)
-        if require_success and not result.success:
-            raise composer.EpisodeInitializationError(
-                f'IK did not reach pinch position {np.round(pinch_pos, 3)} (error {result.err_norm:.2g})')
-        return result.qpos[indices['qpos'][:constants.NUM_ARM_JOINTS]].copy()
+        arm_qpos = result.qpos[indices['qpos'][:constants.NUM_ARM_JOINTS]].copy()
+        return arm_qpos, bool(result.success), float(result.err_norm)
 
 
 def uniform_in_ball(random_state, radius: float) -> np.ndarray:

@@ -173,3 +173,28 @@ def test_deployment_validity_region_can_be_tighter_than_training():
     assert deployment.exit_reason(world, context) is Outcome.PRISM_LEFT_CYLINDER
     with pytest.raises(ValueError, match=r"unknown config fields \['radius'\]"):
         validity.ValidityRegion(lift.LiftConcept(), radius=0.1)
+
+
+def test_a_start_region_narrows_where_a_concept_may_start_not_where_it_runs():
+    from cnrl_suite import validity  # pylint: disable=g-import-not-at-top
+    from tasks import stack  # pylint: disable=g-import-not-at-top
+    training = validity.ValidityRegion(stack.StackConcept())
+    deployment = validity.ValidityRegion(stack.StackConcept(), start_changes={'d_max': 0.08})
+    # The prism's bottom 20 cm above the cube's top: inside Stack's 25 cm region, beyond 8 cm.
+    world = helpers.synthetic_world(prism_bottom_pos=[0.1, 0., 0.27], cube_top_pos=[0.1, 0., 0.07])
+    assert training.can_start(world) and not deployment.can_start(world)
+    assert training.contains(world, {}) and deployment.contains(world, {})
+    near = helpers.synthetic_world(prism_bottom_pos=[0.1, 0., 0.12], cube_top_pos=[0.1, 0., 0.07])
+    assert deployment.can_start(near)
+    with pytest.raises(ValueError, match=r"start region of 'stack': unknown config fields \['dmax'\]"):
+        validity.ValidityRegion(stack.StackConcept(), start_changes={'dmax': 0.08})
+
+
+def test_networks_deploy_stack_with_its_start_region():
+    for name in library.NETWORKS:
+        deployed = library.build(name, 'scripted')['stack'].validity
+        assert deployed.start_changes == {'d_max': library.STACK_START_DISTANCE}
+        assert library.build(name, 'scripted', regions='training')['stack'].validity.start_changes == {}
+    with pytest.raises(ValueError, match="unknown validity regions 'trained'; valid choices are "
+                                         "deployment, training"):
+        library.build('multilevel', 'scripted', regions='trained')

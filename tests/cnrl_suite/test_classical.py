@@ -1,0 +1,61 @@
+"""The classical concepts' IK: stalled solves, and Staging-2 aiming again when the prism shifts."""
+
+import numpy as np
+
+from cnrl_suite import classical
+from tasks.shared import constants
+from tasks.shared import initializers
+from tests.tasks import helpers
+
+# A Staging-2 carry of the two-level network (seed 2000) whose first waypoint dm_control's IK could not
+# reach from the arm's joints: it stalls 9.5 cm short (its residual, position and orientation).
+_STALLED_JOINTS = np.array([4.511478986057171, 3.777659317533639, 0.6959075354899358, 6.844115376630509,
+                            0.06610298624074848, 1.8278851834712178, 1.1809072102515898,
+                            0.15009864544636053, 1.1769714761511496])
+_STALLED_TARGET = np.array([0.00680253286002888, 0.10508662517507698, 0.12710648359750154])
+_STALLED_YAW = 1.0508235816162408
+
+
+def _pinch_at(kinematics, arm_qpos):
+    physics = kinematics.physics
+    physics.data.qpos[kinematics.world.indices['qpos'][:constants.NUM_ARM_JOINTS]] = arm_qpos
+    physics.forward()
+    return physics.bind(kinematics.world.hand.pinch_site).xpos.copy()
+
+
+def test_a_stalled_ik_solve_is_solved_again_from_home():
+    kinematics = classical.Kinematics()
+    world = helpers.synthetic_world(joint_pos=_STALLED_JOINTS)
+    quat = initializers.pinch_down_quat(_STALLED_YAW)
+    kinematics.physics.data.qpos[kinematics.world.indices['qpos']] = _STALLED_JOINTS
+    _, converged, error = kinematics._poser.solve_with_error(  # pylint: disable=protected-access
+        kinematics.physics, _STALLED_TARGET, quat, _STALLED_JOINTS[:6])
+    assert not converged and error > 0.05  # The stall this guards against.
+    arm_qpos = kinematics.solve(world, _STALLED_TARGET, _STALLED_YAW)
+    assert kinematics.retries == 1
+    np.testing.assert_allclose(_pinch_at(kinematics, arm_qpos), _STALLED_TARGET, atol=1e-4)
+
+
+def _staging_2_world(joints, prism_shift):
+    """The prism held 3 cm below the pinch point, right above the Staging-2 point, with the cube's top
+    6 cm up so that the carry's lift, crossing and final points coincide."""
+    target = np.array([0.0, 0.1, 0.11])  # Prism bottom at the Staging-2 point: 5 cm above the cube top.
+    pinch = target + np.array([0.0, 0.0, 0.03])
+    return helpers.synthetic_world(joint_pos=joints, pinch_pos=pinch, prism_pos=pinch,
+                                   prism_bottom_pos=target + prism_shift,
+                                   cube_top_pos=target - np.array([0.0, 0.0, 0.05]))
+
+
+def test_staging_2_aims_again_when_the_prism_has_shifted_in_the_grip():
+    start = _staging_2_world(np.concatenate([constants.HOME_ARM_QPOS, np.zeros(3)]), np.zeros(3))
+    arrived = classical.shared_kinematics().solve(start, start.pinch_pos, classical.pinch_yaw(start))
+    joints = np.concatenate([arrived, np.zeros(3)])
+    for shift, expect_motion in ((np.zeros(3), False), (np.array([0.03, 0.0, 0.0]), True)):
+        controller = classical.Staging2Controller()
+        controller.reset(start)
+        world = _staging_2_world(joints, shift)
+        controller(world)  # Passes the coinciding waypoints.
+        command = controller(world)
+        # At the last waypoint, settled: held at the point it aimed for, or, the prism 3 cm off the
+        # Staging-2 point, aiming the pinch point 3 cm the other way.
+        assert np.any(np.abs(command) > 0.05) == expect_motion, (shift, command)
