@@ -83,13 +83,20 @@ class HierarchicalLoop:
       environment: defaults to `tasks.load('grasp_and_stack', seed)`.
       seed: for the default environment.
       selector_gamma: the per-step discount of every selector's SMDP.
+      invalid_choice_penalty: in the no-op variant, what choosing a child outside its region costs the
+        selector, as a share of the selector's best step reward (its definition's `reward_bounds`).
+        0 is the paper's: the no-op step's discount alone, which costs the choice only 1 - gamma of its
+        value.
       logger: optional object with `write(dict)`, told of every step, decision and episode end.
       keep_trace: keep per-step records (for the timeline and tests); off saves memory in training.
     """
 
     def __init__(self, network, environment=None, seed=None, selector_gamma=DEFAULT_SELECTOR_GAMMA,
-                 logger=None, keep_trace=True):
+                 logger=None, keep_trace=True, invalid_choice_penalty=0.0):
+        if not invalid_choice_penalty >= 0:
+            raise ValueError(f'invalid_choice_penalty must be 0 or more, got {invalid_choice_penalty}')
         self.network = network
+        self.invalid_choice_penalty = invalid_choice_penalty
         self.environment = environment if environment is not None else tasks.load('grasp_and_stack', seed)
         self.selector_gamma = selector_gamma
         self.logger = logger
@@ -188,6 +195,8 @@ class HierarchicalLoop:
             self.decision_log.append(decision)
         self._write(kind='decision', decision=decision, path=self.active_path)
         outside = node.invalid_child == 'noop' and not self.can_start(child)
+        if outside:
+            top.decision_reward = -self.invalid_choice_penalty * node.definition.reward_bounds()[1]
         self._stack.append(Activation(child, child.begin(self.world), outside_region=outside))
         self._count_activation(child.name)
 

@@ -4,8 +4,9 @@
 
 On a fresh 2-core machine this takes a few minutes. As the paper did, it trains each selector after its
 children, with DQN over frozen children (the paper's no-op variant for children chosen outside their
-validity region): first the multilevel network's Grasp selector over Orient and Lift, then the root
-over Staging-1, the trained Grasp, Staging-2 and Stack. It evaluates the trained network on 100
+validity region, and evaluations without masks): first the multilevel network's Grasp selector over
+Orient and Lift, until its first evaluation at 95% success, then the root over Staging-1, that Grasp,
+Staging-2 and Stack. It evaluates the trained network on 100
 randomized episodes (masking such children, as a deployed network does), records one episode as a rerun
 timeline, benchmarks every task against the raw MuJoCo ceiling and renders each task's start state;
 then it says where each output is. Concepts default to the learned ones shipped in `assets/weights/`
@@ -53,9 +54,10 @@ def main(argv=None):
     grasp_dir, selector_dir = os.path.join(out, 'grasp_selector'), os.path.join(out, 'selector')
     common = ['--network', 'multilevel', '--concepts', concepts, '--max-env-steps', str(args.max_env_steps),
               '--seed', str(args.seed)]
-    print(f'1/6 training the Grasp selector over {concepts} Orient and Lift ({args.max_env_steps} '
-          'transitions)')
-    train_selector.main(common + ['--selector', library.GRASP, *GRASP_DQN_FLAGS, '--out', grasp_dir])
+    print(f'1/6 training the Grasp selector over {concepts} Orient and Lift (until 95% success, at most '
+          f'{args.max_env_steps} transitions)')
+    train_selector.main(common + ['--selector', library.GRASP, *GRASP_DQN_FLAGS, '--stop-at-target',
+                                  '--out', grasp_dir])
     grasp_checkpoint = os.path.join(grasp_dir, 'dqn.npz')
     print(f'2/6 training the root selector over it ({args.max_env_steps} transitions)')
     train_selector.main(common + ['--grasp-checkpoint', grasp_checkpoint, '--out', selector_dir])

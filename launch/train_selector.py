@@ -6,8 +6,11 @@
 As in the paper, every 50 training episodes the greedy policy is evaluated on 10 episodes. Training uses
 the paper's no-op variant for children chosen outside their validity region (`--invalid-child noop`,
 the default: the selector learns from those choices what each child's region is) or masks; the other
-selectors, frozen, mask such children as deployed ones do; evaluation,
-like deployment, masks such children out unless `--eval-invalid-child noop`. The x-axis is
+selectors, frozen, mask such children as deployed ones do. Such a choice costs the trained selector
+`--invalid-choice-penalty` (0.1) of its best step reward (0 is the paper's). Evaluations use the no-op
+variant too (`--eval-invalid-child noop`, the default), so that a selector is judged by the choices it
+learned: with masks most choices are forced, and an untrained selector already succeeds as often as
+the fixed rule; `--eval-invalid-child mask` evaluates as a deployed network runs. The x-axis is
 training transitions (environment steps of training episodes only); evaluation transitions are counted
 apart. Outputs in OUT: `metrics.csv`, `learning_curve.png`, `dqn.npz` (the checkpoint) and
 `progress.json`; a killed run started again with the same OUT resumes from its last evaluation. The
@@ -54,6 +57,10 @@ EVAL_EVERY_EPISODES = 50  # Paper: ten test episodes for every 50 training episo
 EVAL_EPISODES = 10
 SUCCESS_TARGET = 0.95
 _EVAL_SEED_OFFSET = 10_000  # Evaluation episodes draw their starts from a separate seed.
+# Choice: a choice outside the child's region costs 10% of the selector's best step reward. With the
+# paper's 0 the wasted step costs only 1 - gamma of the choice's value, and no root seed reached 95%
+# of its no-op evaluations in 22,000 transitions (README).
+INVALID_CHOICE_PENALTY = 0.1
 
 
 def evaluate(network_name, concept_source, invalid_child, policies, selector, seed, episodes,
@@ -107,9 +114,15 @@ def main(argv=None):
                         help="in training, let children outside their validity region be chosen and "
                              "answer with one no-op step (the paper's variant, the default), or mask "
                              'them out of the choice')
-    parser.add_argument('--eval-invalid-child', choices=('mask', 'noop'), default='mask',
+    parser.add_argument('--invalid-choice-penalty', type=float, default=INVALID_CHOICE_PENALTY,
+                        help="no-op variant: the reward a choice outside the child's region costs, as a "
+                             "share of the selector's best step reward (0 is the paper's: only the "
+                             "wasted step's discount)")
+    parser.add_argument('--eval-invalid-child', choices=('mask', 'noop'), default='noop',
                         help='how evaluation episodes treat children outside their validity region: '
-                             'a deployed network masks them out by default')
+                             "as in training, the paper's no-op (the default: with masks most choices "
+                             'are forced and an untrained selector already succeeds), or masked out, as '
+                             'a deployed network does')
     evaluate_module.add_regions_argument(parser)
     parser.add_argument('--stop-at-target', action='store_true',
                         help='stop at the first evaluation that reaches 95%% success')
@@ -127,6 +140,8 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.max_env_steps <= 0:
         parser.error('--max-env-steps must be positive')
+    if not args.invalid_choice_penalty >= 0:
+        parser.error('--invalid-choice-penalty must be 0 or more')
     try:
         dqn_overrides = common.parse_overrides(args.dqn)
         config = configs.with_overrides(dqn_config.DQNConfig, dqn_overrides)
@@ -143,6 +158,7 @@ def main(argv=None):
     checkpoint = os.path.join(args.out, 'dqn.npz')
     progress_path = os.path.join(args.out, 'progress.json')
     settings = dict(network=args.network, concepts=args.concepts, invalid_child=args.invalid_child,
+                    invalid_choice_penalty=args.invalid_choice_penalty,
                     eval_invalid_child=args.eval_invalid_child, regions=args.regions, seed=args.seed)
     if args.selector != library.ROOT:  # Only where they differ from the default, so that runs from
         settings['selector'] = args.selector  # before these options resume.
@@ -156,7 +172,7 @@ def main(argv=None):
     network = library.build(args.network, args.concepts, invalid_child={args.selector: args.invalid_child},
                             regions=args.regions, **frozen)
     loop = hierarchy.HierarchicalLoop(network, tasks.load('grasp_and_stack', seed=args.seed),
-                                      keep_trace=False)
+                                      keep_trace=False, invalid_choice_penalty=args.invalid_choice_penalty)
     environment = hierarchy.SelectorEnvironment(loop, args.selector)
     agent = dqn_agent.DQN(environment, config, seed=args.seed)
     policy = learned.DQNSelectorPolicy(agent)

@@ -198,3 +198,22 @@ def test_networks_deploy_stack_with_its_start_region():
     with pytest.raises(ValueError, match="unknown validity regions 'trained'; valid choices are "
                                          "deployment, training"):
         library.build('multilevel', 'scripted', regions='trained')
+
+
+def test_a_choice_outside_the_region_costs_the_invalid_choice_penalty():
+    def noop_step(penalty):
+        loop = hierarchy.HierarchicalLoop(library.build('multilevel', 'scripted', invalid_child='noop'),
+                                          seed=0, invalid_choice_penalty=penalty)
+        environment = hierarchy.SelectorEnvironment(loop)
+        environment.reset()
+        timestep = environment.step(3)  # Stack, outside its region at the start: one no-op step.
+        assert loop.trace[-1].terminations[0].reason is Outcome.CHOSEN_OUTSIDE_REGION
+        return timestep, loop.trace[-1].rewards['grasp_and_stack']
+
+    (paper, step_reward), (penalized, _) = noop_step(0.0), noop_step(0.1)
+    assert paper.reward == step_reward and paper.discount == pytest.approx(GAMMA)
+    # 10% of the root's best step reward, w_stack, before the no-op step's own reward.
+    assert penalized.reward == pytest.approx(step_reward - 0.1 * library._FULL.config.w_stack)
+    assert penalized.discount == paper.discount
+    with pytest.raises(ValueError, match='invalid_choice_penalty must be 0 or more, got -1'):
+        hierarchy.HierarchicalLoop(library.build('multilevel', 'scripted'), seed=0, invalid_choice_penalty=-1)

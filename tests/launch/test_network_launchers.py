@@ -96,6 +96,9 @@ def test_train_selector_runs_and_resumes(tmp_path):
                 'eval_env_steps', 'agent_share_of_wall_time'):
         assert key in first
     assert first['env_steps'] >= 400
+    # Trained and evaluated the paper's way, without masks; a choice outside a region is penalized.
+    assert (first['invalid_child'], first['eval_invalid_child']) == ('noop', 'noop')
+    assert first['invalid_choice_penalty'] == 0.1 and first['regions'] == 'deployment'
     assert (out / 'metrics.csv').exists() and (out / 'learning_curve.png').exists()
     resumed = _run(*args, '--max-env-steps', '800')
     assert 'resuming from' in resumed.stdout
