@@ -58,8 +58,8 @@ EVAL_EPISODES = 10
 SUCCESS_TARGET = 0.95
 _EVAL_SEED_OFFSET = 10_000  # Evaluation episodes draw their starts from a separate seed.
 # Choice: a choice outside the child's region costs 10% of the selector's best step reward. With the
-# paper's 0 the wasted step costs only 1 - gamma of the choice's value, and no root seed reached 95%
-# of its no-op evaluations in 22,000 transitions (README).
+# paper's 0 the wasted step costs only 1 - gamma of the choice's value, and none of 3 root seeds
+# reached 95% of its no-op evaluations in 22,000 transitions; with 0.1, 7 of 10 did (README).
 INVALID_CHOICE_PENALTY = 0.1
 
 
