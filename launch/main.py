@@ -32,6 +32,9 @@ from launch import train_selector  # pylint: disable=g-import-not-at-top
 # updates scaled to that budget (train_selector's docstring).
 GRASP_DQN_FLAGS = ('--dqn', 'learning_starts=100', '--dqn', 'epsilon_decay_steps=500',
                    '--dqn', 'target_update_period=100')
+# The root makes about 2,800 decisions in 22,000 transitions, where the paper's settings would still
+# explore at epsilon 0.73: warm-up and decay scaled to that (8 seeds of 10 at 95% against 7, README).
+ROOT_DQN_FLAGS = ('--dqn', 'learning_starts=300', '--dqn', 'epsilon_decay_steps=2000')
 
 
 def _default_concepts():
@@ -60,7 +63,8 @@ def main(argv=None):
                                   '--out', grasp_dir])
     grasp_checkpoint = os.path.join(grasp_dir, 'dqn.npz')
     print(f'2/6 training the root selector over it ({args.max_env_steps} transitions)')
-    train_selector.main(common + ['--grasp-checkpoint', grasp_checkpoint, '--out', selector_dir])
+    train_selector.main(common + ['--grasp-checkpoint', grasp_checkpoint, *ROOT_DQN_FLAGS,
+                                  '--out', selector_dir])
     print('3/6 evaluating the trained network on 100 episodes')
     evaluation_json = os.path.join(out, 'evaluation.json')
     checkpoint = os.path.join(selector_dir, 'dqn.npz')
