@@ -185,8 +185,12 @@ class HierarchicalLoop:
             raise ValueError(f'selector {node.name!r} chose {node.children[index]!r}, which is masked out '
                              f'here (legal: {legal.tolist()})')
         child = self.network[node.children[index]]
+        outside = node.invalid_child == 'noop' and not self.can_start(child)
         top.child = index
-        top.decision_reward, top.decision_discount = 0.0, 1.0
+        # A choice outside the child's region costs its penalty at once (none, the paper's, by default).
+        penalty = self.invalid_choice_penalty * node.definition.reward_bounds()[1]
+        top.decision_reward = -penalty if outside else 0.0
+        top.decision_discount = 1.0
         self.decisions[node.name] += 1
         self._episode_decisions[node.name] += 1
         scores = np.zeros(node.num_children) if scores is None else np.asarray(scores, dtype=np.float64)
@@ -194,9 +198,6 @@ class HierarchicalLoop:
         if self.keep_trace:
             self.decision_log.append(decision)
         self._write(kind='decision', decision=decision, path=self.active_path)
-        outside = node.invalid_child == 'noop' and not self.can_start(child)
-        if outside:
-            top.decision_reward = -self.invalid_choice_penalty * node.definition.reward_bounds()[1]
         self._stack.append(Activation(child, child.begin(self.world), outside_region=outside))
         self._count_activation(child.name)
 

@@ -20,7 +20,7 @@ def _pinch_at(kinematics, arm_qpos):
     physics = kinematics.physics
     physics.data.qpos[kinematics.world.indices['qpos'][:constants.NUM_ARM_JOINTS]] = arm_qpos
     physics.forward()
-    return physics.bind(kinematics.world.hand.pinch_site).xpos.copy()
+    return kinematics.world.snapshot(physics).pinch_pos
 
 
 def test_a_stalled_ik_solve_is_solved_again_from_home():
