@@ -4,6 +4,7 @@ Both act in numpy from a copy of the agent's parameters (a jitted forward pass c
 against about 5 us in numpy for these small MLPs, and acting happens every step).
 """
 
+import dataclasses
 import functools
 import json
 import os
@@ -60,8 +61,10 @@ class TRPOConceptPolicy:
 
 def load_trpo_policy(path: str, definition) -> TRPOConceptPolicy:
     """The deterministic policy of a TRPO checkpoint trained in `definition`'s task."""
-    # The task only supplies specs here, which no config override changes.
-    agent = trpo_agent.TRPO.from_checkpoint(path, functools.partial(tasks.load, definition.name),
+    # The task only supplies specs here; built with the definition's config, as state options change them.
+    config = {field.name: getattr(definition.config, field.name)
+              for field in dataclasses.fields(definition.config)}
+    agent = trpo_agent.TRPO.from_checkpoint(path, functools.partial(tasks.load, definition.name, **config),
                                             num_workers=0)
     try:
         actor = agent.actor(deterministic=True)

@@ -21,6 +21,7 @@ from tasks.shared import world as world_module
 
 THUMB, FINGER_2, FINGER_3 = 6, 7, 8  # Indices of the fingers among the nine joints.
 _START_TRIES = 20
+_GRASP_AXES = geometry.axis_indices(('y',))  # The fingers close across the prism, on its y faces.
 
 
 @dataclasses.dataclass(frozen=True)
@@ -68,6 +69,12 @@ class LiftConfig:
     start_yaw_range: float = np.radians(10.0)  # +- rad about the aligned yaw (Orient's eps_theta).
     start_tilt: float = np.radians(10.0)  # Largest tilt of the hand from pointing down, rad.
     start_joint_speed: float = 0.3  # Std of the arm joints' start velocities, rad/s.
+    # Choice, off by default (Table 1): also observe the finger line's signed yaw and pitch against the
+    # prism's grasp axis (its y), in degrees / 90, as Orient's option of this name does. Table 1 gives
+    # Lift no prism orientation, so a start 10 degrees off looks like an aligned one until the fingers
+    # push the prism. Greedy policies failed the same few starts, most 8-10 degrees off, whatever their
+    # seed; with this they still did (README, "What Lift needed").
+    signed_finger_line: bool = False
 
     def __post_init__(self):
         concept.check_bonus('bonus', self.bonus, self.w_p + self.w_h, self.step_limit)
@@ -90,17 +97,24 @@ class LiftConcept(concept.ConceptDefinition):
         return {'prism_start_xy': world.prism_pos[:2].copy()}
 
     def feature_sizes(self):
-        return collections.OrderedDict(joint_sin_cos=18, joint_vel=9, pinch_to_prism_distance=1,
-                                       pinch_to_prism=3, prism_xy_from_start=2)
+        sizes = collections.OrderedDict(joint_sin_cos=18, joint_vel=9, pinch_to_prism_distance=1,
+                                        pinch_to_prism=3, prism_xy_from_start=2)
+        if self.config.signed_finger_line:
+            sizes['finger_line_yaw_pitch'] = 2
+        return sizes
 
     def features(self, world, context):
         to_prism = world.prism_pos - world.pinch_pos
-        return collections.OrderedDict(
+        features = collections.OrderedDict(
             joint_sin_cos=concept.joint_sin_cos(world.joint_pos),
             joint_vel=world.joint_vel.copy(),
             pinch_to_prism_distance=np.array([np.sqrt(to_prism @ to_prism)]),
             pinch_to_prism=to_prism,
             prism_xy_from_start=world.prism_pos[:2] - context['prism_start_xy'])
+        if self.config.signed_finger_line:
+            features['finger_line_yaw_pitch'] = geometry.signed_line_orientation(
+                geometry.finger_line(world.pinch_xmat), world.prism_xmat, _GRASP_AXES) / 90.0
+        return features
 
     def height(self, world) -> float:
         """Height of the prism's centre above where it rests on the table."""

@@ -30,6 +30,19 @@ AGENT_KIND = 'trpo'
 _VARIABLE_NAMES = ('policy', 'value', 'normalizer')
 
 
+def with_time_left(inputs: learning.LearnerInputs, steps: np.ndarray,
+                   time_limit: int) -> learning.LearnerInputs:
+    """Shows the value function the time left, 1 - t / time_limit, and ends its MDP at the limit.
+
+    A value that sees the time can tell the limit's last state from any other, so the limit is a
+    termination to it: no bootstrap from a successor with no time left.
+    """
+    time_left = lambda t: (1.0 - np.minimum(t, time_limit) / time_limit).astype(np.float32)[:, None]
+    discounts = np.where(steps + 1 >= time_limit, 0.0, inputs.discounts).astype(np.float32)
+    return inputs._replace(value_extras=time_left(steps), next_value_extras=time_left(steps + 1),
+                           discounts=discounts)
+
+
 class TRPO(core.VariableSource, core.Saveable):
     """Baselines-style parallel TRPO on a dm_env with bounded continuous actions.
 
@@ -64,7 +77,8 @@ class TRPO(core.VariableSource, core.Saveable):
         self.action_size = int(np.prod(action_spec.shape))
 
         self.networks = trpo_networks.make_networks(
-            self.observation_size, self.action_size, config.hidden_sizes, config.initial_log_std)
+            self.observation_size, self.action_size, config.hidden_sizes, config.initial_log_std,
+            value_extra_inputs=1 if config.value_time_limit else 0)
         self.learner = learning.TRPOLearner(self.networks, config, jax.random.PRNGKey(seed))
         self.normalizer = (running_stats.RunningMeanStd(self.observation_size)
                            if config.normalize_observations else None)
@@ -117,6 +131,8 @@ class TRPO(core.VariableSource, core.Saveable):
             update_observations=normalize(batch.observations, self._normalizer_params()),
             actions=batch.actions, rewards=batch.rewards, discounts=batch.discounts,
             ends=batch.ends.astype(np.float32))
+        if self.config.value_time_limit:
+            inputs = with_time_left(inputs, batch.steps, self.config.value_time_limit)
         metrics: Dict[str, Any] = self.learner.update(inputs)
         learned = time.perf_counter()
 
@@ -213,6 +229,9 @@ class TRPO(core.VariableSource, core.Saveable):
         if stored.hidden_sizes != self.config.hidden_sizes:
             raise checkpointing.CheckpointError(
                 path, f'hidden_sizes {stored.hidden_sizes!r} != {self.config.hidden_sizes!r}')
+        if stored.value_time_limit != self.config.value_time_limit:
+            raise checkpointing.CheckpointError(
+                path, f'value_time_limit {stored.value_time_limit!r} != {self.config.value_time_limit!r}')
         state = checkpointing.unflatten_like(path, 'state', self.learner.state,
                                              checkpoint.arrays)
         self.learner.state = jax.tree.map(jax.numpy.asarray, state)

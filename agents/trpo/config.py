@@ -49,6 +49,11 @@ class TRPOConfig:
     # Act in [-1, 1] per action dimension, mapped onto the spec's bounds (as Acme's agents do), so that
     # exploration is the same fraction of every joint's range (Baselines: False, spec units).
     scale_actions: bool = False
+    # The episodes' time limit in steps, shown to the value function only as the time left,
+    # 1 - t / limit, with the limit then ending the value's MDP (Pardo et al., 2018, "Time limits in
+    # reinforcement learning"). 0 (Baselines) keeps it blind to time. Our subtasks' rewards decay with
+    # t to 0 at a 50-step limit that their states do not show, so a blind value averages over t.
+    value_time_limit: int = 0
     # Hidden layer sizes of both policy and value MLPs, tanh (Baselines `MlpPolicy`).
     hidden_sizes: Tuple[int, ...] = (64, 64)
     # Normalize observations with running mean/std and clip to [-5, 5] (Baselines).
@@ -68,6 +73,8 @@ class TRPOConfig:
                 raise ValueError(f'`{name}` must be in [0, 1], got {getattr(self, name)!r}')
         if self.cg_damping < 0:
             raise ValueError(f'`cg_damping` must be >= 0, got {self.cg_damping!r}')
+        if self.value_time_limit < 0:
+            raise ValueError(f'`value_time_limit` must be >= 0, got {self.value_time_limit!r}')
         if self.num_workers < 0:
             raise ValueError(f'`num_workers` must be >= 0, got {self.num_workers!r}')
         if self.value_minibatch_size > self.timesteps_per_batch:

@@ -12,7 +12,7 @@ Baselines' trpo_mpi update, in one `jax.jit` compiled once for the fixed batch s
      several epochs.
 """
 
-from typing import Dict, NamedTuple
+from typing import Dict, NamedTuple, Optional
 
 import jax
 import jax.numpy as jnp
@@ -43,6 +43,10 @@ class LearnerInputs(NamedTuple):
     rewards: jnp.ndarray  # (T,)
     discounts: jnp.ndarray  # (T,) environment discounts (0 at terminations).
     ends: jnp.ndarray  # (T,) 1 where an episode or rollout segment ends after t.
+    # (T, k) what the value function sees after each observation and successor (the time left,
+    # `TRPOConfig.value_time_limit`); None where it sees the observation alone.
+    value_extras: Optional[jnp.ndarray] = None
+    next_value_extras: Optional[jnp.ndarray] = None
 
 
 class TRPOLearner:
@@ -68,7 +72,7 @@ class TRPOLearner:
         return {k: float(v) for k, v in jax.device_get(metrics).items()}
 
     def values(self, observations: np.ndarray) -> np.ndarray:
-        """V(observations) under the current value params (normalized inputs)."""
+        """V under the current value params: normalized observations, then any value extras."""
         return np.asarray(self._networks.value.apply(self.state.value_params, observations))
 
     def _update_fn(self, state: TrainingState, inputs: LearnerInputs):
@@ -77,8 +81,9 @@ class TRPOLearner:
         value_apply = self._networks.value.apply
 
         # 1. Advantages and returns (values from the acting normalizer).
-        v_tm1 = value_apply(state.value_params, inputs.observations)
-        v_t = value_apply(state.value_params, inputs.next_observations)
+        v_tm1 = value_apply(state.value_params, _value_input(inputs.observations, inputs.value_extras))
+        v_t = value_apply(state.value_params,
+                          _value_input(inputs.next_observations, inputs.next_value_extras))
         advantages = losses.generalized_advantage_estimation(
             inputs.rewards, config.discount * inputs.discounts, config.gae_lambda,
             v_tm1, v_t, inputs.ends)
@@ -94,10 +99,11 @@ class TRPOLearner:
 
         # 3. Value fit.
         key, value_key = jax.random.split(state.key)
-        value_loss_before = jnp.mean(jnp.square(value_apply(state.value_params, obs) - returns))
+        value_obs = _value_input(obs, inputs.value_extras)
+        value_loss_before = jnp.mean(jnp.square(value_apply(state.value_params, value_obs) - returns))
         value_params, value_opt_state = self._fit_value(
-            state.value_params, state.value_opt_state, obs, returns, value_key)
-        value_loss = jnp.mean(jnp.square(value_apply(value_params, obs) - returns))
+            state.value_params, state.value_opt_state, value_obs, returns, value_key)
+        value_loss = jnp.mean(jnp.square(value_apply(value_params, value_obs) - returns))
 
         metrics = dict(policy_metrics)
         metrics.update(
@@ -133,6 +139,10 @@ class TRPOLearner:
         (params, opt_state), _ = jax.lax.scan(
             epoch, (params, opt_state), jax.random.split(key, config.value_epochs))
         return params, opt_state
+
+
+def _value_input(observations, extras):
+    return observations if extras is None else jnp.concatenate([observations, extras], axis=-1)
 
 
 def policy_step(policy_apply, config: trpo_config.TRPOConfig, params, obs, actions,

@@ -45,11 +45,17 @@ class TRPONetworks:
     observation_size: int
     action_size: int
     hidden_sizes: Tuple[int, ...]
+    value_extra_inputs: int = 0  # Inputs the value function sees after the observation.
 
 
 def make_networks(observation_size: int, action_size: int,
-                  hidden_sizes: Sequence[int] = (64, 64), initial_log_std: float = 0.0) -> TRPONetworks:
-    """Builds the policy and value transforms for flat observations and actions."""
+                  hidden_sizes: Sequence[int] = (64, 64), initial_log_std: float = 0.0,
+                  value_extra_inputs: int = 0) -> TRPONetworks:
+    """Builds the policy and value transforms for flat observations and actions.
+
+    The value function's input is the observation followed by `value_extra_inputs` more numbers
+    (the time left, with `TRPOConfig.value_time_limit`).
+    """
     hidden_sizes = tuple(hidden_sizes)
 
     def policy_fn(obs):  # obs: (batch, observation_size)
@@ -67,14 +73,15 @@ def make_networks(observation_size: int, action_size: int,
         policy=hk.without_apply_rng(hk.transform(policy_fn)),
         value=hk.without_apply_rng(hk.transform(value_fn)),
         observation_size=observation_size, action_size=action_size,
-        hidden_sizes=hidden_sizes)
+        hidden_sizes=hidden_sizes, value_extra_inputs=value_extra_inputs)
 
 
 def init_params(networks: TRPONetworks, key: jax.Array):
     """Returns (policy_params, value_params)."""
     policy_key, value_key = jax.random.split(key)
     dummy = jnp.zeros((1, networks.observation_size), jnp.float32)
-    return (networks.policy.init(policy_key, dummy), networks.value.init(value_key, dummy))
+    value_dummy = jnp.zeros((1, networks.observation_size + networks.value_extra_inputs), jnp.float32)
+    return (networks.policy.init(policy_key, dummy), networks.value.init(value_key, value_dummy))
 
 
 # Diagonal Gaussian helpers; the action axis is the last one and is summed over.

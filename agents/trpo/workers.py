@@ -36,6 +36,7 @@ class Batch(NamedTuple):
     ends: np.ndarray  # (T,) bool, episode or segment ends after step t.
     truncations: np.ndarray  # (T,) bool, episode hit LAST with discount > 0 (time limit).
     terminations: np.ndarray  # (T,) bool, episode hit LAST with discount 0.
+    steps: np.ndarray  # (T,) int64, the action's step within its episode, 0 the first.
     episode_returns: np.ndarray  # (E,) float64, episodes that finished in this batch.
     episode_lengths: np.ndarray  # (E,) int64.
     environment_seconds: float  # Summed over workers: env.step/reset.
@@ -109,6 +110,7 @@ class Rollout:
         ends = np.zeros(num_steps, bool)
         truncations = np.zeros(num_steps, bool)
         terminations = np.zeros(num_steps, bool)
+        steps = np.empty(num_steps, np.int64)
         episode_returns, episode_lengths = [], []
 
         for i in range(num_steps):
@@ -121,6 +123,7 @@ class Rollout:
 
             next_obs = flatten(timestep.observation)
             observations[i] = obs
+            steps[i] = self._episode_length
             actions[i] = raw_action.ravel()
             rewards[i] = timestep.reward
             discounts[i] = timestep.discount
@@ -143,7 +146,7 @@ class Rollout:
         ends[-1] = True  # Segment end: bootstrap from next_observations[-1].
 
         return Batch(observations, actions, rewards, discounts, next_observations, ends,
-                     truncations, terminations, np.asarray(episode_returns, np.float64),
+                     truncations, terminations, steps, np.asarray(episode_returns, np.float64),
                      np.asarray(episode_lengths, np.int64), env_seconds, actor_seconds)
 
     def close(self) -> None:

@@ -34,6 +34,8 @@ def test_rollout_episodes_continue_across_collects_and_flag_ends():
     np.testing.assert_array_equal(second.truncations, [0, 1, 0, 0, 0])
     assert not second.terminations.any()
     assert second.discounts[1] == 1.0  # Truncation keeps the discount.
+    np.testing.assert_array_equal(first.steps, [0, 1, 2, 3, 4])
+    np.testing.assert_array_equal(second.steps, [5, 6, 0, 1, 2])  # Counted within episodes.
     # Successor of the truncated step is the final state (time_left 0), not the reset.
     assert second.next_observations[1, 1] == 0.0 and second.observations[2, 1] == 7.0
     np.testing.assert_array_equal(second.next_observations[2:4], second.observations[3:5])
@@ -112,6 +114,31 @@ def test_agent_is_deterministic_and_reports_metrics():
     assert a.learner.num_traces == 1
 
 
+def test_time_left_ends_the_value_mdp_at_the_limit():
+    from agents.trpo import learning  # pylint: disable=import-outside-toplevel
+    ones = np.ones(3, np.float32)
+    inputs = learning.LearnerInputs(*[np.zeros((3, 1), np.float32)] * 4, ones, ones, ones)
+    timed = trpo_agent.with_time_left(inputs, np.array([0, 5, 6]), time_limit=7)
+    np.testing.assert_allclose(timed.value_extras[:, 0], [1, 2 / 7, 1 / 7], rtol=1e-6)
+    np.testing.assert_allclose(timed.next_value_extras[:, 0], [6 / 7, 1 / 7, 0], rtol=1e-6)
+    np.testing.assert_array_equal(timed.discounts, [1, 1, 0])  # No bootstrap past the limit.
+
+
+def test_value_that_sees_the_time_left_predicts_a_countdown():
+    # Reward 1 a step for 10 steps, observations pure noise: the return to come is a function of the
+    # time alone, so only the value told the time left explains it.
+    factory = functools.partial(toy_envs.Countdown, time_limit=10)
+    explained = {}
+    for time_limit in (0, 10):
+        config = trpo_config.TRPOConfig(timesteps_per_batch=200, value_minibatch_size=20, num_workers=0,
+                                        value_learning_rate=1e-2, hidden_sizes=(16,),
+                                        value_time_limit=time_limit)
+        with trpo_agent.TRPO(factory, config, seed=0) as agent:
+            explained[time_limit] = [agent.update()['explained_variance'] for _ in range(10)][-1]
+    assert explained[10] > 0.95
+    assert explained[0] < 0.1
+
+
 def test_agent_checkpoint_round_trip(tmp_path):
     path = str(tmp_path / 'trpo.npz')
     agent = _agent(seed=1)
@@ -152,6 +179,8 @@ def test_agent_restore_rejects_mismatches(tmp_path):
     _agent(hidden_sizes=(8,)).save(path)
     with pytest.raises(checkpointing.CheckpointError, match='hidden_sizes'):
         _agent(hidden_sizes=(16,)).restore(path)
+    with pytest.raises(checkpointing.CheckpointError, match='value_time_limit 0 != 7'):
+        _agent(hidden_sizes=(8,), value_time_limit=7).restore(path)
     with pytest.raises(checkpointing.CheckpointError, match="holds a 'trpo' agent"):
         checkpointing.load(path, agent='dqn')
     with open(path, 'r+b') as f:

@@ -123,3 +123,36 @@ class MaskedChain(dm_env.Environment):
 
     def action_spec(self):
         return specs.DiscreteArray(self.NUM_ACTIONS, name='action')
+
+
+class Countdown(dm_env.Environment):
+    """Reward 1 a step for `time_limit` steps; the observation is noise and does not show the time.
+
+    The return still to come depends on the time alone, so only a value function that is told the
+    time left can predict it.
+    """
+
+    def __init__(self, seed: int, time_limit: int = 10):
+        self._rng = np.random.default_rng(seed)
+        self._time_limit = time_limit
+        self._t = 0
+
+    def _observation(self):
+        return {'noise': self._rng.normal(size=2)}
+
+    def reset(self):
+        self._t = 0
+        return dm_env.restart(self._observation())
+
+    def step(self, action):
+        del action  # Unused: nothing the agent does changes the reward.
+        self._t += 1
+        if self._t >= self._time_limit:
+            return dm_env.truncation(1.0, self._observation())
+        return dm_env.transition(1.0, self._observation())
+
+    def observation_spec(self):
+        return {'noise': specs.Array((2,), np.float64, 'noise')}
+
+    def action_spec(self):
+        return specs.BoundedArray((1,), np.float32, -1.0, 1.0, 'force')

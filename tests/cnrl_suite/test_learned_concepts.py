@@ -9,16 +9,15 @@ from cnrl_suite import hierarchy
 from cnrl_suite import learned
 from cnrl_suite import library
 from launch import train_concept
-from tasks import lift
-from tasks import orient
+import tasks
 from tasks import stack
 
 
-@pytest.mark.parametrize('definition', [stack.StackConcept(), orient.OrientConcept(), lift.LiftConcept()],
-                         ids=lambda d: d.name)
-def test_shipped_policy_solves_its_task(definition):
-    policy = learned.load_trpo_policy(f'{learned.WEIGHTS_DIR}/{definition.name}.npz', definition)
-    overrides = learned.trained_overrides(learned.WEIGHTS_DIR, definition.name)
+@pytest.mark.parametrize('name', ['stack', 'orient', 'lift'])
+def test_shipped_policy_solves_its_task(name):
+    overrides = learned.trained_overrides(learned.WEIGHTS_DIR, name)
+    definition = tasks.make_definition(name, **overrides)  # Its state options, as it was trained.
+    policy = learned.load_trpo_policy(f'{learned.WEIGHTS_DIR}/{name}.npz', definition)
     rate, _, outcomes = train_concept.evaluate_policy(policy._actor, definition.name, seed=123,
                                                       episodes=10, overrides=overrides)
     assert rate >= 0.9, outcomes  # 94-100 of 100 in assets/weights/<name>.json's evaluation.

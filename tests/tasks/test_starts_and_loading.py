@@ -1,4 +1,4 @@
-"""Loading, action checks, determinism, start-state distributions and their contacts."""
+"""Loading, action checks, determinism, start-state distributions and their contacts, state options."""
 
 from dm_control import composer
 import numpy as np
@@ -7,10 +7,12 @@ import pytest
 import cnrl_suite
 import tasks
 from tasks import grasp_and_stack
+from tasks import lift
 from tasks import orient
 from tasks.shared import constants
 from tasks.shared import geometry
 from tasks.shared import world as world_module
+from tests.tasks import helpers
 
 
 def test_task_names():
@@ -175,3 +177,20 @@ def test_world_state_round_trips_through_the_full_observation():
         np.testing.assert_array_equal(getattr(rebuilt, name), getattr(env.task.world_state, name))
     with pytest.raises(KeyError, match="lacks 'world_state'"):
         world_module.world_state_from_observation(tasks.load('orient', seed=0).reset().observation)
+
+
+def test_lift_signed_finger_line_is_a_state_option():
+    pinch_xmat = np.array([[np.cos(0.3), -np.sin(0.3), 0.], [np.sin(0.3), np.cos(0.3), 0.],
+                           [0., 0., 1.]]).reshape(-1)  # Finger line (pinch x) at 0.3 rad from world x.
+    world = helpers.synthetic_world(pinch_xmat=pinch_xmat)
+    context = {'prism_start_xy': np.zeros(2)}
+    assert 'finger_line_yaw_pitch' not in lift.LiftConcept().features(world, context)
+    concept = lift.LiftConcept(lift.LiftConfig(signed_finger_line=True))
+    features = concept.features(world, context)
+    assert list(features) == list(concept.feature_sizes())
+    assert {name: value.size for name, value in features.items()} == concept.feature_sizes()
+    # The prism's grasp axis is its y, the world's y here: the line is 90 - 17.2 degrees from it.
+    np.testing.assert_allclose(features['finger_line_yaw_pitch'] * 90, (90 - np.degrees(0.3), 0),
+                               atol=1e-9)
+    env = tasks.load('lift', seed=0, signed_finger_line=True)
+    assert env.observation_spec()['finger_line_yaw_pitch'].shape == (2,)
