@@ -21,7 +21,8 @@ from tasks.shared import world as world_module
 
 THUMB, FINGER_2, FINGER_3 = 6, 7, 8  # Indices of the fingers among the nine joints.
 _START_TRIES = 20
-_GRASP_AXES = geometry.axis_indices(('y',))  # The fingers close across the prism, on its y faces.
+# Lift starts in the default Orient's success set, so the fingers close across the axes it aligns to.
+_GRASP_AXES = geometry.axis_indices(orient.OrientConfig().grasp_axes)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -112,8 +113,7 @@ class LiftConcept(concept.ConceptDefinition):
             pinch_to_prism=to_prism,
             prism_xy_from_start=world.prism_pos[:2] - context['prism_start_xy'])
         if self.config.signed_finger_line:
-            features['finger_line_yaw_pitch'] = geometry.signed_line_orientation(
-                geometry.finger_line(world.pinch_xmat), world.prism_xmat, _GRASP_AXES) / 90.0
+            features['finger_line_yaw_pitch'] = concept.finger_line_yaw_pitch(world, _GRASP_AXES)
         return features
 
     def height(self, world) -> float:

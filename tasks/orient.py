@@ -110,8 +110,7 @@ class OrientConcept(concept.ConceptDefinition):
             pinch_to_goal_distance=np.array([np.sqrt(to_goal @ to_goal)]),
             pinch_to_goal=to_goal)
         if self.config.signed_finger_line:
-            features['finger_line_yaw_pitch'] = geometry.signed_line_orientation(
-                geometry.finger_line(world.pinch_xmat), world.prism_xmat, self._axes) / 90.0
+            features['finger_line_yaw_pitch'] = concept.finger_line_yaw_pitch(world, self._axes)
         return features
 
     def errors(self, world):

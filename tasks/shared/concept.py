@@ -16,6 +16,7 @@ from dm_env import specs
 import numpy as np
 
 from tasks.shared import constants
+from tasks.shared import geometry
 from tasks.shared import world as world_module
 
 
@@ -53,6 +54,12 @@ _JOINT_NAMES = tuple(f'joint_{i}' for i in range(1, 7)) + ('finger_1', 'finger_2
 def joint_sin_cos(joint_pos: np.ndarray) -> np.ndarray:
     """Sines then cosines of joint angles: continuous across the unlimited joints' wrap."""
     return np.concatenate([np.sin(joint_pos), np.cos(joint_pos)])
+
+
+def finger_line_yaw_pitch(world, axes: tuple) -> np.ndarray:
+    """The finger line's signed yaw and pitch against the prism's nearest allowed axis, degrees / 90."""
+    return geometry.signed_line_orientation(geometry.finger_line(world.pinch_xmat), world.prism_xmat,
+                                            axes) / 90.0
 
 
 def step_decay(t: int, step_limit: int) -> float:
