@@ -70,16 +70,27 @@ class LiftConfig:
     start_yaw_range: float = np.radians(10.0)  # +- rad about the aligned yaw (Orient's eps_theta).
     start_tilt: float = np.radians(10.0)  # Largest tilt of the hand from pointing down, rad.
     start_joint_speed: float = 0.3  # Std of the arm joints' start velocities, rad/s.
+    # Choice, a training aid, off (0) by default: this share of the starts draws its yaw offset from the
+    # outer start_yaw_edge_fraction of +-start_yaw_range, where greedy policies failed most (finger
+    # line 6-10 degrees off). Evaluations keep the uniform draw; with 0 no extra draw is made, so a seed
+    # gives the same starts as before the option existed. Tested, it did not mend those failures
+    # (README, "What Lift needed").
+    start_yaw_edge_share: float = 0.0
+    start_yaw_edge_fraction: float = 0.3
     # Choice, off by default (Table 1): also observe the finger line's signed yaw and pitch against the
     # prism's grasp axis (its y), in degrees / 90, as Orient's option of this name does. Table 1 gives
     # Lift no prism orientation, so a start 10 degrees off looks like an aligned one until the fingers
     # push the prism. Greedy policies failed the same few starts, most 8-10 degrees off, whatever their
-    # seed; with this they still did (README, "What Lift needed").
+    # seed; with this they still did, and with it and TRPO's entropy bonus one seed of three reached
+    # 98 of 100 at 1 M (README, "What Lift needed").
     signed_finger_line: bool = False
 
     def __post_init__(self):
         concept.check_bonus('bonus', self.bonus, self.w_p + self.w_h, self.step_limit)
         concept.check_positive_or_off(self, 'hand_below_prism')
+        for name in ('start_yaw_edge_share', 'start_yaw_edge_fraction'):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f'{name} must be in [0, 1], got {getattr(self, name)}')
 
 
 class LiftConcept(concept.ConceptDefinition):
@@ -178,6 +189,15 @@ class LiftConcept(concept.ConceptDefinition):
         return 0.0, self.config.bonus
 
 
+def _yaw_offset(config: LiftConfig, random_state) -> float:
+    """The hand's yaw off the prism's: uniform in +-start_yaw_range, or in its outer edges for
+    start_yaw_edge_share of the starts."""
+    if config.start_yaw_edge_share and random_state.uniform() < config.start_yaw_edge_share:
+        magnitude = random_state.uniform(1.0 - config.start_yaw_edge_fraction, 1.0)
+        return random_state.choice((-1.0, 1.0)) * magnitude * config.start_yaw_range
+    return random_state.uniform(-1, 1) * config.start_yaw_range
+
+
 def start_state(config: LiftConfig):
     """Orient's success set: the open hand aligned with the prism, pinch point near Orient's goal."""
     definition = LiftConcept(config)
@@ -189,7 +209,7 @@ def start_state(config: LiftConfig):
         initializers.place_props_on_table(physics, world, prism, cube)
         goal = np.array([prism[0], prism[1], constants.PRISM_HALF_SIZE[2] + pre_grasp_height])
         for _ in range(_START_TRIES):  # Yaw and tilt add up: redraw the hand until Orient would succeed.
-            yaw = prism[2] + random_state.uniform(-1, 1) * config.start_yaw_range
+            yaw = prism[2] + _yaw_offset(config, random_state)
             pinch_quat = initializers.tilted(initializers.pinch_down_quat(yaw), random_state,
                                              config.start_tilt)
             initializers.place_hand(physics, world, poser, random_state,

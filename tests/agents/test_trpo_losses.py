@@ -130,3 +130,28 @@ def test_line_search_acceptance_picks_first_acceptable():
     assert bool(accepted) and int(index) == 2  # KL too big, NaN, then ok.
     _, accepted = losses.line_search_acceptance(gains, kls, 10.0, 0.01, 1.5)
     assert not bool(accepted)
+
+
+def test_surrogate_entropy_bonus_adds_coeff_times_mean_entropy():
+    # A fixed policy, one mean and log-std in every state: the acted log-prob equals the old one and
+    # the gain is mean(A). The bonus adds coeff * entropy; its gradient on each log-std is coeff.
+    log_std = jnp.array([-1.0, -2.5])
+
+    def policy_apply(params, obs):
+        return jnp.zeros((obs.shape[0], 2)), jnp.broadcast_to(params, (obs.shape[0], 2))
+
+    obs = jnp.zeros((3, 1))
+    actions = jnp.array([[0.1, -0.2], [0.0, 0.3], [-0.4, 0.05]])
+    advantages = jnp.array([1.0, -2.0, 4.0])
+    old_log_prob = networks.gaussian_log_prob(*policy_apply(log_std, obs), actions)
+
+    def surrogate(params, advantages, coeff):
+        return losses.surrogate(policy_apply, params, obs, actions, advantages, old_log_prob, coeff)
+
+    gain = surrogate(log_std, advantages, 0.0)
+    np.testing.assert_allclose(gain, 1.0, rtol=1e-6)
+    entropy = -3.5 + math.log(2 * math.pi * math.e)
+    np.testing.assert_allclose(surrogate(log_std, advantages, 0.01) - gain, 0.01 * entropy,
+                               rtol=1e-5)
+    bonus_grad = jax.grad(surrogate)(log_std, jnp.zeros(3), 0.01)
+    np.testing.assert_allclose(bonus_grad, [0.01, 0.01], rtol=1e-5)

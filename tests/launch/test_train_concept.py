@@ -47,6 +47,7 @@ def test_train_concept_runs_checkpoints_and_resumes(tmp_path):
     plotted = subprocess.run([sys.executable, '-m', 'launch.plot_concepts', '--runs', str(out), '--out',
                               str(plot)], cwd=_REPO, check=True, capture_output=True, text=True, timeout=600)
     assert 'wrote' in plotted.stdout and '(1 runs)' in plotted.stdout and plot.stat().st_size > 0
+    assert f'{out}: ' in plotted.stdout and 'over the 1 evaluation from 2,150' in plotted.stdout
 
 
 def test_train_concept_rejects_unknown_concepts(tmp_path):

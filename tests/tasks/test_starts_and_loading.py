@@ -194,3 +194,19 @@ def test_lift_signed_finger_line_is_a_state_option():
                                atol=1e-9)
     env = tasks.load('lift', seed=0, signed_finger_line=True)
     assert env.observation_spec()['finger_line_yaw_pitch'].shape == (2,)
+
+
+def test_lift_yaw_edge_starts_are_a_training_option():
+    rng = np.random.RandomState(3)
+    offsets = [lift._yaw_offset(lift.LiftConfig(start_yaw_edge_share=1.0), rng)  # pylint: disable=protected-access
+               for _ in range(200)]
+    limit = lift.LiftConfig().start_yaw_range
+    assert all(0.7 * limit <= abs(offset) <= limit for offset in offsets)
+    assert 0 < sum(offset > 0 for offset in offsets) < 200  # Both sides.
+    # Off, the draw is the uniform one and nothing else, so seeds keep their starts.
+    uniform = lift._yaw_offset(lift.LiftConfig(), np.random.RandomState(5))  # pylint: disable=protected-access
+    assert uniform == np.random.RandomState(5).uniform(-1, 1) * limit
+    a, b = tasks.load('lift', seed=4), tasks.load('lift', seed=4, start_yaw_edge_share=0.0)
+    np.testing.assert_array_equal(a.reset().observation['joint_sin_cos'], b.reset().observation['joint_sin_cos'])
+    with pytest.raises(ValueError, match=r'start_yaw_edge_share must be in \[0, 1\], got 1.5'):
+        lift.LiftConfig(start_yaw_edge_share=1.5)
