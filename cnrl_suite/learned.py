@@ -62,8 +62,7 @@ class TRPOConceptPolicy:
 def load_trpo_policy(path: str, definition) -> TRPOConceptPolicy:
     """The deterministic policy of a TRPO checkpoint trained in `definition`'s task."""
     # The task only supplies specs here; built with the definition's config, as state options change them.
-    config = {field.name: getattr(definition.config, field.name)
-              for field in dataclasses.fields(definition.config)}
+    config = dataclasses.asdict(definition.config)
     agent = trpo_agent.TRPO.from_checkpoint(path, functools.partial(tasks.load, definition.name, **config),
                                             num_workers=0)
     try:

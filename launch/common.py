@@ -43,6 +43,14 @@ def read_json(path: str):
         raise ValueError(f'{path} is corrupt ({e}); delete it to start afresh') from e
 
 
+
+def first_evaluation_reaching(evaluations, rate: float):
+    """The samples and updates of the first `train_concept` evaluation at `rate` or better, or None."""
+    for evaluation in evaluations:
+        if evaluation['success_rate'] >= rate:
+            return dict(env_steps=evaluation['env_steps'], updates=evaluation['updates'])
+    return None
+
 def load_progress(path: str, settings: dict, checkpoint: str):
     """The progress of an earlier run in the same folder, or None for a fresh start.
 

@@ -44,13 +44,13 @@ def on_grid(steps, values, grid):
 def evaluation_summary(evaluations, mean_from: int, mean_to: Optional[int] = None) -> dict:
     """The first training evaluation at 95% or more, the best, and the mean rate over
     [`mean_from`, `mean_to`] samples (to the end if None)."""
-    first = next((e['env_steps'] for e in evaluations if e['success_rate'] >= 0.95), None)
+    first = common.first_evaluation_reaching(evaluations, 0.95)
     best = max(evaluations, key=lambda e: e['success_rate'])  # The first of equals, as best.npz keeps.
     late = [e['success_rate'] for e in evaluations
             if e['env_steps'] >= mean_from and (mean_to is None or e['env_steps'] <= mean_to)]
-    return dict(first_95_env_steps=first, best_success_rate=best['success_rate'],
-                best_env_steps=best['env_steps'], mean_from=mean_from, mean_to=mean_to,
-                late_evaluations=len(late),
+    return dict(first_95_env_steps=None if first is None else first['env_steps'],
+                best_success_rate=best['success_rate'], best_env_steps=best['env_steps'],
+                mean_from=mean_from, mean_to=mean_to, late_evaluations=len(late),
                 late_mean_success_rate=float(np.mean(late)) if late else None)
 
 

@@ -23,13 +23,6 @@ from tasks.shared import assets
 from tasks.shared import recorded_starts
 
 
-def _first_reaching(evaluations, rate):
-    for evaluation in evaluations:
-        if evaluation['success_rate'] >= rate:
-            return dict(env_steps=evaluation['env_steps'], updates=evaluation['updates'])
-    return None
-
-
 def _commit():
     try:
         return subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], capture_output=True, text=True,
@@ -70,8 +63,8 @@ def main(argv=None):
         checkpoint=f'{args.checkpoint} ({os.path.basename(checkpoint)} of {args.run})',
         trained_env_steps=evaluation['trained_steps'], wall_seconds=round(progress['wall_seconds']),
         machine='2 CPU cores, no GPU', code_commit=_commit(),
-        first_training_evaluation_at_95_percent=_first_reaching(progress['evaluations'], 0.95),
-        first_training_evaluation_at_100_percent=_first_reaching(progress['evaluations'], 1.0),
+        first_training_evaluation_at_95_percent=common.first_evaluation_reaching(progress['evaluations'], 0.95),
+        first_training_evaluation_at_100_percent=common.first_evaluation_reaching(progress['evaluations'], 1.0),
         training_evaluation_episodes=progress.get('eval_episodes'),
         evaluation=dict(command='python -m launch.evaluate_concept ' + ' '.join(evaluate_argv),
                         episodes=args.episodes, seed=args.seed, success_rate=evaluation['success_rate'],

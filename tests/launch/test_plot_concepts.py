@@ -4,7 +4,8 @@ from launch import plot_concepts
 
 
 def _evaluations(*rates):
-    return [dict(env_steps=100 * (i + 1), success_rate=rate) for i, rate in enumerate(rates)]
+    return [dict(updates=i + 1, env_steps=100 * (i + 1), success_rate=rate)
+            for i, rate in enumerate(rates)]
 
 
 def test_summary_first_95_best_and_late_mean():
