@@ -20,6 +20,10 @@ without them the task and agent are as configured in the code. Both are part of 
 observation normalizer (and its TRPO config, `--trpo` changing fields that act after the start), e.g.
 the shipped Stack trained further on starts recorded in the network (`--set
 "recorded_starts='FILE.npz'"`; string values are quoted Python literals).
+
+`--replay-failed-starts SHARE` begins that share of the training episodes from starts whose episodes
+failed (`tasks.shared.start_replay`); evaluations keep the task's own starts. Each worker keeps its own
+buffer, emptied when a run resumes.
 """
 
 import argparse
@@ -41,6 +45,7 @@ from launch import common
 import tasks
 from tasks.shared import concept as concept_module
 from tasks.shared import configs
+from tasks.shared import start_replay
 
 CONCEPTS = ('orient', 'lift', 'stack')
 TRAINABLE = CONCEPTS + ('grasp_and_stack',)  # The full task: the monolithic baseline.
@@ -65,6 +70,15 @@ def evaluate_policy(actor, concept, seed, episodes, overrides=None):
     return successes / episodes, float(np.mean(returns)), outcomes
 
 
+def training_environment(concept, overrides, replay_share=0.0, seed=None):
+    """The task a rollout worker steps: `concept`'s, replaying failed starts for `replay_share` of its
+    resets when that is positive."""
+    environment = tasks.load(concept, seed=seed, **overrides)
+    if replay_share:
+        environment.task.replay_failed_starts(start_replay.FailedStartReplay(replay_share))
+    return environment
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--concept', choices=TRAINABLE, required=True)
@@ -83,11 +97,15 @@ def main(argv=None):
     parser.add_argument('--init-from', default=None, metavar='CHECKPOINT',
                         help="fine-tune: start from this TRPO checkpoint's policy, value function and "
                              'normalizer (its TRPO config, changed by --trpo); --steps counts new samples')
+    parser.add_argument('--replay-failed-starts', type=float, default=0.0, metavar='SHARE',
+                        help='share of training resets that replay a failed start (default 0: none)')
     parser.add_argument('--no-progress', action='store_true')
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
     if args.steps <= 0:
         parser.error('--steps must be positive')
+    if not 0.0 <= args.replay_failed_starts < 1.0:
+        parser.error(f'--replay-failed-starts must be in [0, 1), got {args.replay_failed_starts}')
     try:
         overrides = common.parse_overrides(args.set)
         tasks.make_config(args.concept, **overrides)
@@ -109,7 +127,9 @@ def main(argv=None):
         settings['trpo_overrides'] = trpo_overrides
     if args.init_from:
         settings['init_from'] = args.init_from
-    factory = functools.partial(tasks.load, args.concept, **overrides)
+    if args.replay_failed_starts:
+        settings['replay_failed_starts'] = args.replay_failed_starts
+    factory = functools.partial(training_environment, args.concept, overrides, args.replay_failed_starts)
     progress = dict(settings=settings, updates=[], evaluations=[], wall_seconds=0.0, best_success=-1.0)
     try:
         stored = common.load_progress(progress_path, settings, checkpoint)

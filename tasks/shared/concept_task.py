@@ -9,6 +9,7 @@ from tasks.shared import actions
 from tasks.shared import concept as concept_module
 from tasks.shared import constants
 from tasks.shared import initializers
+from tasks.shared import start_replay as start_replay_module
 from tasks.shared import world as world_module
 
 # start_state(physics, world, poser, random_state) sets the physics to a randomized start.
@@ -38,6 +39,7 @@ class ConceptTask(composer.Task):
         self._features = None
         self._steps_taken = 0
         self._outcome = None
+        self._start_replay = None
         self._task_observables = {}
         self._observe_world_state = observe_world_state
         names = list(definition.feature_sizes())
@@ -97,8 +99,22 @@ class ConceptTask(composer.Task):
         initializers.set_props_apart_by_default(physics, self._world)
         self._observe(physics, begin=True)  # The observation updater reads shapes at compile time.
 
+    @property
+    def start_replay(self) -> Optional[start_replay_module.FailedStartReplay]:
+        """The failed-start replay of a training environment, or None: the task's own starts."""
+        return self._start_replay
+
+    def replay_failed_starts(self, replay: Optional[start_replay_module.FailedStartReplay]) -> None:
+        """Begins a share of the episodes from starts that failed (a training curriculum), or with None
+        only from the task's own starts again."""
+        self._start_replay = replay
+
     def initialize_episode(self, physics, random_state):
-        self._start_state(physics, self._world, self._poser, random_state)
+        draw = lambda: self._start_state(physics, self._world, self._poser, random_state)
+        if self._start_replay is None:
+            draw()
+        else:
+            self._start_replay.start(physics, random_state, self._outcome, draw)
         self._steps_taken = 0
         self._outcome = None
         self._observe(physics, begin=True)

@@ -84,14 +84,21 @@ class RecordedStarts:
     def restore(self, physics, random_state) -> int:
         """Sets `physics` to one recorded state drawn at random; returns its index."""
         index = random_state.randint(len(self))
-        physics.data.qpos[:] = self.qpos[index]
-        physics.data.qvel[:] = self.qvel[index]
-        if self.act.shape[1]:
-            physics.data.act[:] = self.act[index]
-        mujoco.mj_forward(physics.model.ptr, physics.data.ptr)
+        restore_state(physics, (self.qpos[index], self.qvel[index], self.act[index]))
         return index
 
 
 def physics_state(physics):
     """(qpos, qvel, act) of `physics`, copied."""
     return physics.data.qpos.copy(), physics.data.qvel.copy(), physics.data.act.copy()
+
+
+def restore_state(physics, state) -> None:
+    """Sets `physics` to `state`, a (qpos, qvel, act) as `physics_state` returns, and recomputes the
+    derived quantities (positions of bodies, contacts) from it."""
+    qpos, qvel, act = state
+    physics.data.qpos[:] = qpos
+    physics.data.qvel[:] = qvel
+    if act.size:
+        physics.data.act[:] = act
+    mujoco.mj_forward(physics.model.ptr, physics.data.ptr)

@@ -16,7 +16,8 @@ def _run(*args, check=True):
 def test_train_concept_runs_checkpoints_and_resumes(tmp_path):
     out = tmp_path / 'lift'
     args = ('--concept', 'lift', '--seed', '0', '--out', str(out), '--eval-every', '1',
-            '--eval-episodes', '1', '--workers', '2', '--no-progress', '--set', 'alpha_h=1.0')
+            '--eval-episodes', '1', '--workers', '2', '--no-progress', '--set', 'alpha_h=1.0',
+            '--replay-failed-starts', '0.3')
     first = _run(*args, '--steps', '2048')
     assert 'agent share of wall time' in first.stdout
     for name in ('trpo.npz', 'best.npz', 'metrics.csv', 'evaluations.csv', 'learning_curve.png',
@@ -27,6 +28,7 @@ def test_train_concept_runs_checkpoints_and_resumes(tmp_path):
     assert 'resuming from' in resumed.stdout and '2048 steps, 2 updates' in resumed.stdout
     result = json.loads((out / 'result.json').read_text())
     assert result['env_steps'] == 3072 and result['overrides'] == {'alpha_h': 1.0}
+    assert result['replay_failed_starts'] == 0.3
     assert len(result['commands']) == 2 and '--set alpha_h=1.0' in result['commands'][0]
 
     # Shipping it: weights and provenance, whose overrides a concept network reads back.
@@ -67,6 +69,9 @@ def test_train_concept_rejects_unknown_config_fields(tmp_path):
     result = _run('--concept', 'lift', '--steps', '10', '--out', str(tmp_path), '--trpo', 'max_kll=0.1',
                   check=False)
     assert result.returncode != 0 and "unknown TRPOConfig fields ['max_kll']" in result.stderr
+    result = _run('--concept', 'lift', '--steps', '10', '--out', str(tmp_path), '--replay-failed-starts',
+                  '1.0', check=False)
+    assert result.returncode != 0 and '--replay-failed-starts must be in [0, 1), got 1.0' in result.stderr
 
 
 def test_corrupt_checkpoint_is_a_clear_error(tmp_path):
