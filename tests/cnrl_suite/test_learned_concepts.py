@@ -13,11 +13,13 @@ import tasks
 from tasks import stack
 
 
-@pytest.mark.parametrize('name', ['stack', 'orient', 'lift'])
-def test_shipped_policy_solves_its_task(name):
-    overrides = learned.trained_overrides(learned.WEIGHTS_DIR, name)
+@pytest.mark.parametrize('name, folder', [('stack', ''), ('orient', ''), ('lift', ''),
+                                          ('lift', 'lift_1m')])  # The 1 M Lift, not the network's.
+def test_shipped_policy_solves_its_task(name, folder):
+    weights = os.path.join(learned.WEIGHTS_DIR, folder)
+    overrides = learned.trained_overrides(weights, name)
     definition = tasks.make_definition(name, **overrides)  # Its state options, as it was trained.
-    policy = learned.load_trpo_policy(f'{learned.WEIGHTS_DIR}/{name}.npz', definition)
+    policy = learned.load_trpo_policy(os.path.join(weights, f'{name}.npz'), definition)
     rate, _, outcomes = train_concept.evaluate_policy(policy._actor, definition.name, seed=123,
                                                       episodes=10, overrides=overrides)
     assert rate >= 0.9, outcomes  # 94-100 of 100 in assets/weights/<name>.json's evaluation.
