@@ -5,6 +5,7 @@ import pytest
 
 from launch import train_concept
 import tasks
+from tasks import lift
 from tasks.shared import start_replay
 
 
@@ -34,9 +35,10 @@ def test_a_failed_start_is_replayed_exactly_and_then_leaves_the_buffer():
     env = tasks.load('lift', seed=0)
     physics = env.physics
     replay = start_replay.FailedStartReplay(share=0.5)
-    draws = []
-    draw = lambda: draws.append(1) or env.task._start_state(physics, env.task.world, env.task.poser,
-                                                            env.random_state)
+    draws, start_state = [], lift.start_state(lift.LiftConfig())
+    starts_random_state = np.random.RandomState(0)
+    draw = lambda: draws.append(1) or start_state(physics, env.task.world, env.task.poser,
+                                                  starts_random_state)
     assert not replay.start(physics, _Draws(), None, draw)  # Nothing stored: the task draws.
     first = physics.data.qpos.copy()
     assert not replay.start(physics, _Draws(0.9), tasks.Outcome.TIME_LIMIT, draw)  # 0.9 > share.
