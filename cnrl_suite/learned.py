@@ -6,6 +6,7 @@ against about 5 us in numpy for these small MLPs, and acting happens every step)
 
 import dataclasses
 import functools
+import hashlib
 import json
 import os
 
@@ -71,6 +72,21 @@ def load_trpo_policy(path: str, definition) -> TRPOConceptPolicy:
         agent.close()
     size = sum(definition.feature_sizes().values())
     return TRPOConceptPolicy(actor, size, definition.action_spec())
+
+
+def weights_digests(weights_dir: str = WEIGHTS_DIR) -> dict:
+    """{concept: the first 16 hex digits of its `.npz`'s sha256} for the weights in `weights_dir`.
+
+    A result records these so that it names the exact weights it came from: CNRL_WEIGHTS_DIR can point
+    anywhere, and shipped weights get replaced.
+    """
+    digests = {}
+    for name in ('orient', 'lift', 'stack'):
+        path = os.path.join(weights_dir, f'{name}.npz')
+        if os.path.exists(path):
+            with open(path, 'rb') as f:
+                digests[name] = hashlib.file_digest(f, 'sha256').hexdigest()[:16]
+    return digests
 
 
 def trained_overrides(weights_dir: str, name: str) -> dict:

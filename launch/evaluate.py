@@ -19,6 +19,7 @@ import tqdm
 from agents import checkpointing
 from cnrl_suite import classical
 from cnrl_suite import hierarchy
+from cnrl_suite import learned
 from cnrl_suite import library
 from launch import common
 import tasks
@@ -60,10 +61,13 @@ def checkpoints_from_arguments(args) -> dict:
 
 
 def policy_summary(args) -> dict:
-    """Which policy each of the network's selectors ran, for a launcher's JSON (Grasp: multilevel only)."""
+    """Which policy each of the network's selectors ran (Grasp: multilevel only) and, unless the concepts
+    are scripted, the digests of the control concepts' weights, for a launcher's JSON."""
     summary = {'root_policy': args.selector_checkpoint or 'rule'}
     if args.network == 'multilevel':
         summary['grasp_policy'] = args.grasp_checkpoint or 'rule'
+    if args.concepts != 'scripted':
+        summary['concept_weights'] = learned.weights_digests()
     return summary
 
 

@@ -174,7 +174,7 @@ def main(argv=None):
         if not recorder.physics_states:
             parser.error(f'{args.concept} never started in {args.episodes} episodes: no start states to save')
         command = ' '.join(['python -m launch.handoffs'] + [shlex.quote(a) for a in argv])
-        arrays = recorded_starts.to_arrays(recorder.physics_states, command)
+        arrays = recorded_starts.to_arrays(recorder.physics_states, command, result.get('concept_weights'))
         os.makedirs(os.path.dirname(os.path.abspath(args.save_starts)), exist_ok=True)
         checkpointing.write_atomically(args.save_starts, lambda f: np.savez(f, **arrays))
         print(f'wrote {len(recorder.physics_states)} {args.concept} start states to {args.save_starts}')

@@ -28,13 +28,13 @@ from launch import render_frames  # pylint: disable=g-import-not-at-top
 from launch import train_selector  # pylint: disable=g-import-not-at-top
 
 
-# Grasp gets 1,300-4,200 decisions in 22,000 transitions: DQN's warm-up, exploration decay and target
-# updates scaled to that budget (train_selector's docstring).
+# Grasp makes a few hundred decisions to its 95%, where DQN's paper settings (1,000 decisions before
+# learning, exploration decayed over 10,000) would still be exploring: scaled to that budget.
 GRASP_DQN_FLAGS = ('--dqn', 'learning_starts=100', '--dqn', 'epsilon_decay_steps=500',
                    '--dqn', 'target_update_period=100')
-# The root makes about 2,800 decisions in 22,000 transitions, where the paper's settings would still
-# explore at epsilon 0.73: warm-up and decay scaled to that (8 seeds of 10 at 95% against 7, README).
-ROOT_DQN_FLAGS = ('--dqn', 'learning_starts=300', '--dqn', 'epsilon_decay_steps=2000')
+# The root: the same, and 4 gradient steps per decision (10 seeds of 10 at 95% within 22,000 transitions,
+# mean 6,358, against 17,252 with the paper's settings; Grasp and root together 10 of 10, README).
+ROOT_DQN_FLAGS = GRASP_DQN_FLAGS + ('--dqn', 'gradient_steps=4')
 
 
 def _default_concepts():

@@ -74,8 +74,9 @@ def main(argv=None):
         provenance['init_from'] = settings['init_from']
         provenance['init_from_provenance'] = common.read_json(base_json) if os.path.exists(base_json) else None
     if overrides.get('recorded_starts'):
-        provenance['recorded_starts_commands'] = recorded_starts.RecordedStarts(
-            overrides['recorded_starts']).commands
+        recorded = recorded_starts.RecordedStarts(overrides['recorded_starts'])
+        provenance['recorded_starts_commands'] = recorded.commands
+        provenance['recorded_starts_concept_weights'] = recorded.concept_weights
     common.write_json_atomically(os.path.join(args.dest, f'{concept}.json'), provenance)
     print(f'shipped {weights} and {concept}.json')
     return provenance

@@ -30,8 +30,10 @@ transition, and the success rate is the share of Grasp's activations that lifted
 success rate is recorded beside it). In 22,000 transitions Grasp makes 1,300-4,200 decisions, and
 with DQN's paper settings (1,000 decisions before learning, exploration decayed over 10,000) it would
 still explore at epsilon 0.59 or more at the end: `--dqn learning_starts=100 --dqn
-epsilon_decay_steps=500 --dqn target_update_period=100` scales them to that budget. `--dqn
-FIELD=VALUE` is part of the run's settings.
+epsilon_decay_steps=500 --dqn target_update_period=100` scales them to that budget. The root makes a
+few thousand; with those flags and `--dqn gradient_steps=4` (four gradient steps per decision) it
+reached 95% at its first or second evaluation in 10 seeds of 10, 7 at the first (README). `--dqn FIELD=VALUE` is part of
+the run's settings.
 """
 
 import argparse

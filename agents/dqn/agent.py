@@ -7,8 +7,8 @@ It plugs straight into `agents.EnvironmentLoop`::
     greedy = agent.evaluation_actor()
 
 `observe` writes transitions to replay; `update` runs Baselines' schedule: after
-`learning_starts` steps, one gradient step every `train_freq` steps and a target copy
-every `target_update_period` steps. Illegal actions (observation key `legal_actions`)
+`learning_starts` steps, `gradient_steps` gradient steps (Baselines: 1) every `train_freq` steps and a
+target copy every `target_update_period` steps. Illegal actions (observation key `legal_actions`)
 are never taken, and target argmaxes range over the next state's legal actions.
 
 Discounts (SMDP): with `use_env_discount` (default) the target is
@@ -129,8 +129,9 @@ class DQN(core.Actor, core.VariableSource, core.Saveable):
             return
         start = time.perf_counter()
         if step % config.train_freq == 0:
-            transitions = self.replay.sample(config.batch_size, self._replay_rng)
-            self.last_metrics = self.learner.step(transitions)
+            for _ in range(config.gradient_steps):
+                transitions = self.replay.sample(config.batch_size, self._replay_rng)
+                self.last_metrics = self.learner.step(transitions)
             self._actor.set_params(self._numpy_params())
         if step % config.target_update_period == 0:
             self.learner.update_target()

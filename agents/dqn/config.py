@@ -39,6 +39,10 @@ class DQNConfig:
     use_env_discount: bool = True
     # Gradient steps every `train_freq` environment steps (Baselines `train_freq`).
     train_freq: int = 1
+    # How many gradient steps, each on its own sampled batch, every `train_freq` steps (Baselines: 1;
+    # Stable-Baselines3's `gradient_steps`). A selector makes only a few thousand decisions; 4 took the
+    # root's transitions to 95% from 12,468 to 6,358 on average over 10 seeds (README).
+    gradient_steps: int = 1
     # Copy online to target network every this many environment steps (Baselines).
     target_update_period: int = 500
     # Double Q-learning targets (van Hasselt et al., 2016; Baselines `double_q`).
@@ -53,7 +57,7 @@ class DQNConfig:
     checkpoint_replay: bool = True
 
     def __post_init__(self):
-        for name in ('learning_rate', 'batch_size', 'replay_capacity', 'train_freq',
+        for name in ('learning_rate', 'batch_size', 'replay_capacity', 'train_freq', 'gradient_steps',
                      'target_update_period', 'huber_delta', 'grad_norm_clip'):
             if not getattr(self, name) > 0:
                 raise ValueError(f'`{name}` must be positive, got {getattr(self, name)!r}')

@@ -7,6 +7,7 @@ a task given that file restores one of them at random in place of drawing a star
 one MJCF world, so a state recorded in `grasp_and_stack` is a state of the concept's task.
 """
 
+import json
 import os
 
 import mujoco
@@ -16,14 +17,16 @@ FORMAT = 'cnrl_suite.recorded_starts/1'
 _ARRAYS = ('qpos', 'qvel', 'act')
 
 
-def to_arrays(physics_states, command: str = '') -> dict:
+def to_arrays(physics_states, command: str = '', concept_weights=None) -> dict:
     """The npz arrays of `physics_states`, a list of (qpos, qvel, act) as `physics_state` returns, with
-    the `command` that recorded them as their provenance."""
+    their provenance: the `command` that recorded them and the digests of the `concept_weights` that
+    ran the network they were recorded in."""
     if not physics_states:
         raise ValueError('no start states to save')
     arrays = {name: np.stack([state[i] for state in physics_states]) for i, name in enumerate(_ARRAYS)}
     arrays['format'] = np.array(FORMAT)
     arrays['command'] = np.array(command)
+    arrays['concept_weights'] = np.array(json.dumps(concept_weights or {}, sort_keys=True))
     return arrays
 
 
@@ -49,6 +52,10 @@ def _load(path: str) -> dict:
     for name in ('qpos', 'qvel'):
         if not np.all(np.isfinite(stored[name])):
             raise ValueError(f'recorded starts {path!r} hold non-finite {name}')
+    try:
+        stored['concept_weights'] = json.loads(str(stored.get('concept_weights', '{}')))
+    except json.JSONDecodeError as e:
+        raise ValueError(f'recorded starts {path!r} hold corrupt concept_weights ({e})') from e
     return stored
 
 
@@ -67,6 +74,8 @@ class RecordedStarts:
                                  'they were recorded in different worlds')
         self.path = paths[0] if len(paths) == 1 else list(paths)
         self.commands = [str(f.get('command', '')) for f in files]  # How each file was recorded.
+        # With which concepts' weights ({} where scripted, or recorded before the digests were kept).
+        self.concept_weights = [f['concept_weights'] for f in files]
         self.qpos, self.qvel, self.act = (np.concatenate([f[name] for f in files]) for name in _ARRAYS)
 
     def __len__(self):

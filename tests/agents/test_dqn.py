@@ -169,6 +169,15 @@ def test_update_schedule_follows_baselines():
     np.testing.assert_allclose(dqn_config.DQNConfig().epsilon(5000), 1.0 - 0.5 * 0.98)
 
 
+def test_gradient_steps_multiply_the_updates_per_training_step():
+    env, agent = _chain_agent(learning_starts=30, target_update_period=20, train_freq=2, gradient_steps=3)
+    environment_loop.EnvironmentLoop(env, agent).run(num_steps=61)
+    expected_sgd = 3 * len([t for t in range(31, agent.num_steps + 1) if t % 2 == 0])
+    assert int(agent.learner.state.num_sgd_steps) == expected_sgd
+    with pytest.raises(ValueError, match='`gradient_steps` must be positive'):
+        dqn_config.DQNConfig(gradient_steps=0)
+
+
 def _run_steps(agent, env, timestep, num_steps):
     """Drives agent and env by hand so a run can be split at any step."""
     for _ in range(num_steps):

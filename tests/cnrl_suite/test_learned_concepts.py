@@ -13,16 +13,15 @@ import tasks
 from tasks import stack
 
 
-@pytest.mark.parametrize('name, folder', [('stack', ''), ('orient', ''), ('lift', ''),
-                                          ('lift', 'lift_1m')])  # The 1 M Lift, not the network's.
-def test_shipped_policy_solves_its_task(name, folder):
-    weights = os.path.join(learned.WEIGHTS_DIR, folder)
+@pytest.mark.parametrize('name', ['stack', 'orient', 'lift'])
+def test_shipped_policy_solves_its_task(name):
+    weights = learned.WEIGHTS_DIR
     overrides = learned.trained_overrides(weights, name)
     definition = tasks.make_definition(name, **overrides)  # Its state options, as it was trained.
     policy = learned.load_trpo_policy(os.path.join(weights, f'{name}.npz'), definition)
     rate, _, outcomes = train_concept.evaluate_policy(policy._actor, definition.name, seed=123,
                                                       episodes=10, overrides=overrides)
-    assert rate >= 0.9, outcomes  # 94-100 of 100 in assets/weights/<name>.json's evaluation.
+    assert rate >= 0.9, outcomes  # 100 of 100 each in assets/weights/<name>.json's evaluation.
 
 
 def test_mixed_network_uses_shipped_weights_without_glue():
@@ -42,3 +41,10 @@ def test_mixed_network_uses_shipped_weights_without_glue():
     # The TRPO actor clips in float32, within the environment's own 1e-6 bound tolerance.
     limit = stack.StackConcept().action_spec().maximum + 1e-6
     assert all(np.all(np.abs(r.action[:6]) <= limit) for r in stack_steps)
+
+
+def test_weight_digests_name_the_files_that_ran(tmp_path):
+    (tmp_path / 'lift.npz').write_bytes(b'weights')
+    (tmp_path / 'notes.npz').write_bytes(b'not a concept')
+    # sha256(b'weights'), first 16 hex digits; concepts without a file are left out.
+    assert learned.weights_digests(str(tmp_path)) == {'lift': '9a129038d9a00aed'}

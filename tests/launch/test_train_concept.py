@@ -126,6 +126,7 @@ def test_init_from_fine_tunes_the_shipped_stack_on_recorded_starts(tmp_path):
     base = json.loads(open(os.path.join(_REPO, 'assets', 'weights', 'stack.json')).read())
     assert provenance['init_from_provenance'] == base
     assert provenance['recorded_starts_commands'] == ['python -m launch.handoffs --seed 7']
+    assert provenance['recorded_starts_concept_weights'] == [{}]  # Recorded without concept weights.
 
 
 def test_init_from_another_concept_is_refused(tmp_path):

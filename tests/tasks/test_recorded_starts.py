@@ -97,3 +97,20 @@ def test_files_of_different_worlds_are_refused(tmp_path):
     np.savez(other, **recorded_starts.to_arrays([(np.zeros(4), np.zeros(3), np.zeros(0))]))
     with pytest.raises(ValueError, match='qpos of sizes \\[4, 23\\]: they were recorded in different'):
         recorded_starts.RecordedStarts((first, str(other)))
+
+
+def test_the_weights_that_recorded_them_travel_with_the_states(tmp_path):
+    path = tmp_path / 'starts.npz'
+    weights = {'lift': '0123456789abcdef', 'stack': 'fedcba9876543210'}
+    np.savez(path, **recorded_starts.to_arrays([(np.zeros(4), np.zeros(3), np.zeros(0))], 'cmd', weights))
+    recorded = recorded_starts.RecordedStarts(str(path))
+    assert recorded.commands == ['cmd'] and recorded.concept_weights == [weights]
+
+
+def test_corrupt_weight_digests_are_refused(tmp_path):
+    path = tmp_path / 'starts.npz'
+    arrays = recorded_starts.to_arrays([(np.zeros(4), np.zeros(3), np.zeros(0))])
+    arrays['concept_weights'] = np.array('{not json')
+    np.savez(path, **arrays)
+    with pytest.raises(ValueError, match='hold corrupt concept_weights'):
+        recorded_starts.RecordedStarts(str(path))
