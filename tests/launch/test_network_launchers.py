@@ -182,7 +182,8 @@ def test_main_job_trains_both_selectors_and_says_where_its_outputs_are(tmp_path)
     root = json.loads((out / 'selector' / 'result.json').read_text())
     assert grasp['selector'] == 'grasp' and grasp['dqn_overrides']['learning_starts'] == 100
     assert root['selector'] == 'grasp_and_stack'
-    assert root['dqn_overrides'] == {'learning_starts': 300, 'epsilon_decay_steps': 2000}
+    assert root['dqn_overrides'] == {'learning_starts': 100, 'epsilon_decay_steps': 500,
+                                     'target_update_period': 100, 'gradient_steps': 4}
     assert root['grasp_checkpoint'] == str(out / 'grasp_selector' / 'dqn.npz')
     evaluation = json.loads((out / 'evaluation.json').read_text())
     assert evaluation['episodes'] == 100 and evaluation['grasp_policy'].endswith('dqn.npz')
