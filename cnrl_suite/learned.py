@@ -19,6 +19,8 @@ from cnrl_suite import concepts
 import tasks
 from tasks.shared import assets
 
+# The control concepts that ship learned weights, `<name>.npz` each.
+CONTROL_CONCEPTS = ('orient', 'lift', 'stack')
 # Shipped concept weights and their provenance; CNRL_WEIGHTS_DIR points elsewhere.
 WEIGHTS_DIR = os.environ.get('CNRL_WEIGHTS_DIR', os.path.join(assets.ASSETS_DIR, 'weights'))
 
@@ -81,7 +83,7 @@ def weights_digests(weights_dir: str = WEIGHTS_DIR) -> dict:
     anywhere, and shipped weights get replaced.
     """
     digests = {}
-    for name in ('orient', 'lift', 'stack'):
+    for name in CONTROL_CONCEPTS:
         path = os.path.join(weights_dir, f'{name}.npz')
         if os.path.exists(path):
             with open(path, 'rb') as f:
@@ -115,7 +117,7 @@ def learned_control_concepts(weights_dir: str = WEIGHTS_DIR, fallback=None):
         without it a missing checkpoint is an error that says how to train one.
     """
     out = []
-    for name in ('orient', 'lift', 'stack'):
+    for name in CONTROL_CONCEPTS:
         path = os.path.join(weights_dir, f'{name}.npz')
         definition = tasks.make_definition(name, **trained_overrides(weights_dir, name))
         if os.path.exists(path):

@@ -39,7 +39,7 @@ ROOT_DQN_FLAGS = GRASP_DQN_FLAGS + ('--dqn', 'gradient_steps=4')
 
 def _default_concepts():
     shipped = all(os.path.exists(os.path.join(learned.WEIGHTS_DIR, f'{n}.npz'))
-                  for n in ('orient', 'lift', 'stack'))
+                  for n in learned.CONTROL_CONCEPTS)
     return 'learned' if shipped else 'scripted'
 
 

@@ -15,10 +15,9 @@ from tasks import stack
 
 @pytest.mark.parametrize('name', ['stack', 'orient', 'lift'])
 def test_shipped_policy_solves_its_task(name):
-    weights = learned.WEIGHTS_DIR
-    overrides = learned.trained_overrides(weights, name)
+    overrides = learned.trained_overrides(learned.WEIGHTS_DIR, name)
     definition = tasks.make_definition(name, **overrides)  # Its state options, as it was trained.
-    policy = learned.load_trpo_policy(os.path.join(weights, f'{name}.npz'), definition)
+    policy = learned.load_trpo_policy(os.path.join(learned.WEIGHTS_DIR, f'{name}.npz'), definition)
     rate, _, outcomes = train_concept.evaluate_policy(policy._actor, definition.name, seed=123,
                                                       episodes=10, overrides=overrides)
     assert rate >= 0.9, outcomes  # 100 of 100 each in assets/weights/<name>.json's evaluation.
