@@ -51,6 +51,13 @@ class Termination:
     concept: str
     reason: Outcome
     steps: int  # How many environment steps the activation ran.
+    # A concept below the root cut short by the environment's episode end (its reason is the episode's).
+    episode_end: bool = False
+
+    @property
+    def how(self) -> str:
+        """How it ended, in words for logs: the reason, or the episode's reason when that cut it short."""
+        return f"the episode's {self.reason.value}" if self.episode_end else self.reason.value
 
 
 @dataclasses.dataclass
@@ -279,9 +286,7 @@ class HierarchicalLoop:
         if self._timestep.last():
             self._episode_over = True
             self._outcome = self.environment.task.outcome  # A ConceptTask says how its episode ended.
-            root = self._stack[0]
-            terminations.append(Termination(self._episode_step, root.node.name, self._outcome, root.steps))
-            self.last_terminations.append(terminations[-1])
+            terminations.extend(self._end_with_episode())
         sim_time = float(self.environment.physics.data.time) - self._start_time
         record = StepRecord(self._episode_step, sim_time, path, action, rewards, terminations)
         if self.keep_trace:
@@ -330,6 +335,21 @@ class HierarchicalLoop:
         else:
             self._episode_over = True
             self._outcome = reason
+        return ended
+
+    def _end_with_episode(self) -> List[Termination]:
+        """Ends every activation still running when the environment's episode ends: the root with the
+        episode's outcome, each concept below it with its own success or else that outcome, so that a
+        time limit names the concept it cut short."""
+        ended = []
+        for activation in reversed(self._stack):
+            own = self._outcome
+            if activation is not self._stack[0] and activation.node.definition.succeeded(
+                    self.world, activation.context):
+                own = Outcome.SUCCESS
+            ended.append(Termination(self._episode_step, activation.node.name, own, activation.steps,
+                                     episode_end=activation is not self._stack[0]))
+        self.last_terminations.extend(ended)
         return ended
 
     def _count_activation(self, name):

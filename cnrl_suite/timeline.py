@@ -94,7 +94,7 @@ class RerunTimeline:
                                          _FULL.staging_2_point(world)]))
             for termination in record.terminations:
                 self._terminations.append((self._episode_offset + record.step, record.sim_time,
-                                           f'{termination.concept} ended: {termination.reason.value} after '
+                                           f'{termination.concept} ended: {termination.how} after '
                                            f'{termination.steps} steps'))
         elif kind == 'decision':
             decision = event['decision']

@@ -5,9 +5,11 @@
       [--grasp-checkpoint runs/grasp-selector/dqn.npz]
 
 Prints a summary and writes JSON with `episodes`, `successes`, `success_rate`, `env_steps`, `failures`
-(counts by reason), per-concept activation counts and steps, and decisions per selector. Selectors act
-by their fixed rules unless a `train_selector` DQN checkpoint is given for them (the root's, and in the
-multilevel network Grasp's).
+(counts by reason), per-concept activation counts and steps, decisions per selector, and
+`failed_episodes`: each failure's index in the run, its cause and every activation that ended in it, so
+that `python -m launch.record ... --seed S --episode K` can put exactly that episode on a timeline.
+Selectors act by their fixed rules unless a `train_selector` DQN checkpoint is given for them (the
+root's, and in the multilevel network Grasp's).
 """
 
 import argparse
@@ -72,11 +74,20 @@ def policy_summary(args) -> dict:
 
 
 def _failure_cause(terminations, selectors) -> str:
-    """The last control concept that ended short of success in a failed episode, and how."""
-    for termination in reversed(terminations):
-        if termination.concept not in selectors and termination.reason is not Outcome.SUCCESS:
-            return f'{termination.concept}: {termination.reason.value}'
-    return 'no control concept failed'
+    """The last control concept that ended short of success in a failed episode, and how; if none
+    failed on its own, the one that the episode's end cut short."""
+    failed = [t for t in terminations if t.concept not in selectors and t.reason is not Outcome.SUCCESS]
+    if not failed:
+        return 'no control concept failed'
+    last = ([t for t in failed if not t.episode_end] or failed)[-1]
+    return f'{last.concept}: {last.how}'
+
+
+def _failed_episode(index, summary, terminations, selectors) -> dict:
+    """What a failed episode's JSON entry says: where it is in the run, and how each activation ended."""
+    return dict(episode=index, outcome=summary.outcome.value, env_steps=summary.env_steps,
+                cause=_failure_cause(terminations, selectors),
+                ended=[[t.concept, t.how, t.steps] for t in terminations])
 
 
 def evaluate(network_name, concept_source, episodes, seed, policies=None, invalid_child='mask',
@@ -88,24 +99,25 @@ def evaluate(network_name, concept_source, episodes, seed, policies=None, invali
     selectors = {s.name for s in network.selectors}
     failures, causes = collections.Counter(), collections.Counter()
     activations, concept_steps = collections.Counter(), collections.Counter()
-    successes = 0
+    successes, failed_episodes = 0, []
     kinematics = classical.shared_kinematics()
     solves_before = kinematics.solves
     start = time.perf_counter()
-    for _ in tqdm.trange(episodes, desc=f'evaluate {network_name}', disable=not progress):
+    for index in tqdm.trange(episodes, desc=f'evaluate {network_name}', disable=not progress):
         summary = loop.run_episode()
         successes += summary.success
         if not summary.success:
             failures[summary.outcome.value] += 1
             # run_episode is one advance, so its terminations are the whole episode's.
-            causes[_failure_cause(loop.last_terminations, selectors)] += 1
+            failed_episodes.append(_failed_episode(index, summary, loop.last_terminations, selectors))
+            causes[failed_episodes[-1]['cause']] += 1
         activations.update(summary.activations)
         concept_steps.update(summary.concept_steps)
     seconds = time.perf_counter() - start
     return dict(network=network_name, concepts=concept_source, seed=seed, invalid_child=invalid_child,
                 regions=regions, episodes=episodes, successes=successes, success_rate=successes / episodes,
                 env_steps=loop.env_steps, failures=dict(failures), failure_causes=dict(causes.most_common()),
-                activations=dict(activations),
+                failed_episodes=failed_episodes, activations=dict(activations),
                 concept_steps=dict(concept_steps), decisions=dict(loop.decisions),
                 steps_per_second=loop.env_steps / seconds, wall_seconds=seconds,
                 ik_solves_per_episode=(kinematics.solves - solves_before) / episodes)
@@ -139,6 +151,8 @@ def main(argv=None):
     print(f'failures: {result["failures"] or "none"}')
     if result['failure_causes']:
         print(f'failure causes (the last control concept to fail): {result["failure_causes"]}')
+        print('failed episodes (`launch.record --seed {} --episode K` records one): {}'.format(
+            args.seed, ', '.join(f'{f["episode"]} ({f["cause"]})' for f in result['failed_episodes'])))
     print(f'activations: {result["activations"]}')
     if args.json:
         common.write_json_atomically(args.json, result)

@@ -6,6 +6,7 @@ import pytest
 from cnrl_suite import concepts
 from cnrl_suite import hierarchy
 from cnrl_suite import library
+import tasks
 from tasks.shared import concept as concept_module
 from tests.tasks import helpers
 
@@ -80,6 +81,20 @@ def test_validity_exit_mid_run_returns_control_to_the_parent():
     assert ends == [('lift', Outcome.PRISM_LEFT_CYLINDER)]
     assert loop.active_path == ('grasp_and_stack', 'grasp')
     assert loop.pending_selector().node.name == 'grasp'
+
+
+def test_the_episode_time_limit_ends_the_concepts_it_cuts_short():
+    # Staging-1 takes 23 steps at seed 0, so a 30-step episode ends 7 steps into Grasp's Orient.
+    loop = hierarchy.HierarchicalLoop(library.build('multilevel', 'scripted'),
+                                      tasks.load('grasp_and_stack', seed=0, step_limit=30))
+    summary = loop.run_episode()
+    assert summary.outcome is Outcome.TIME_LIMIT
+    assert [(t.concept, t.reason, t.steps) for t in loop.trace[-1].terminations] == [
+        ('orient', Outcome.TIME_LIMIT, 7), ('grasp', Outcome.TIME_LIMIT, 7),
+        ('grasp_and_stack', Outcome.TIME_LIMIT, 30)]
+    assert [t.concept for t in loop.last_terminations] == ['staging_1', 'orient', 'grasp', 'grasp_and_stack']
+    assert [t.how for t in loop.trace[-1].terminations] == [
+        "the episode's time_limit", "the episode's time_limit", 'time_limit']
 
 
 def test_selector_environment_accumulates_discounted_reward_and_discounts_by_duration():

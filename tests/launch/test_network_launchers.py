@@ -9,6 +9,10 @@ import time
 
 import pytest
 
+from cnrl_suite import hierarchy
+from launch import evaluate
+from tasks.shared.concept import Outcome
+
 _REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
@@ -41,6 +45,39 @@ def test_record_writes_a_recording(tmp_path):
                   '--out', str(out))
     assert out.stat().st_size > 10_000
     assert 'episode 0:' in result.stdout
+
+
+def test_record_replays_a_failed_episode_that_evaluate_lists(tmp_path):
+    # The scripted network's second episode at seed 5 fails here (Staging-2 puts the prism on the table).
+    out = tmp_path / 'eval.json'
+    result = _run('launch.evaluate', '--network', 'multilevel', '--concepts', 'scripted', '--episodes', '2',
+                  '--seed', '5', '--json', str(out), '--no-progress')
+    failed = json.loads(out.read_text())['failed_episodes']
+    assert [f['episode'] for f in failed] == [1]
+    assert failed[0]['ended'][-1][:2] == ['grasp_and_stack', failed[0]['outcome']]
+    assert f'1 ({failed[0]["cause"]})' in result.stdout
+    recording = tmp_path / 'failed.rrd'
+    replay = _run('launch.record', '--network', 'multilevel', '--concepts', 'scripted', '--seed', '5',
+                  '--episode', '1', '--out', str(recording))
+    assert f'episode 1: {failed[0]["outcome"]} in {failed[0]["env_steps"]} steps' in replay.stdout
+    assert recording.stat().st_size > 10_000
+
+
+def test_a_failure_is_put_on_the_concept_that_failed_before_one_the_time_limit_cut_short():
+    own = hierarchy.Termination(98, 'stack', Outcome.PRISM_TOO_FAR_FROM_CUBE, 18)
+    cut = hierarchy.Termination(150, 'orient', Outcome.TIME_LIMIT, 30, episode_end=True)
+    root = hierarchy.Termination(150, 'grasp_and_stack', Outcome.TIME_LIMIT, 150)
+    selectors = {'grasp_and_stack'}
+    assert evaluate._failure_cause([own, cut, root], selectors) == 'stack: prism_too_far_from_cube'
+    assert evaluate._failure_cause([cut, root], selectors) == "orient: the episode's time_limit"
+    assert evaluate._failure_cause([root], selectors) == 'no control concept failed'
+
+
+def test_record_refuses_a_negative_episode(tmp_path):
+    result = subprocess.run(_command('launch.record', '--episode', '-1', '--out', str(tmp_path / 'x.rrd')),
+                            cwd=_REPO, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 2
+    assert '--episode must be 0 or more' in result.stderr
 
 
 def test_handoffs_compares_network_and_task_starts(tmp_path):
