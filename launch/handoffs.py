@@ -29,6 +29,7 @@ import numpy as np
 
 from agents import checkpointing
 from cnrl_suite import hierarchy
+from cnrl_suite import learned
 from cnrl_suite import library
 from launch import common
 from launch import evaluate
@@ -123,7 +124,7 @@ def _print_table(title, table, count):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--concept', choices=('orient', 'lift', 'stack'), required=True)
+    parser.add_argument('--concept', choices=learned.CONTROL_CONCEPTS, required=True)
     parser.add_argument('--network', choices=library.NETWORKS, default='multilevel')
     parser.add_argument('--concepts', choices=library.CONCEPT_SOURCES, default='learned')
     parser.add_argument('--episodes', type=int, default=300, help='network episodes')

@@ -41,14 +41,15 @@ import tqdm
 from agents import checkpointing
 from agents.trpo import agent as trpo_agent
 from agents.trpo import config as trpo_config
+from cnrl_suite import learned
 from launch import common
 import tasks
 from tasks.shared import concept as concept_module
 from tasks.shared import configs
 from tasks.shared import start_replay
 
-CONCEPTS = ('orient', 'lift', 'stack')
-TRAINABLE = CONCEPTS + ('grasp_and_stack',)  # The full task: the monolithic baseline.
+# The network's control concepts, and the full task: the monolithic baseline.
+TRAINABLE = learned.CONTROL_CONCEPTS + ('grasp_and_stack',)
 _EVAL_SEED_OFFSET = 100_000
 
 
