@@ -168,6 +168,9 @@ def main(argv=None):
         settings['grasp_checkpoint'] = os.path.abspath(args.grasp_checkpoint)
     if dqn_overrides:
         settings['dqn_overrides'] = dqn_overrides
+    for name, default in (('eval_every', EVAL_EVERY_EPISODES), ('eval_episodes', EVAL_EPISODES)):
+        if getattr(args, name) != default:  # The first evaluation at 95% depends on them.
+            settings[name] = getattr(args, name)
 
     # Selectors other than the one trained keep their fixed rules, or the frozen checkpoint given, and
     # act as deployed, masking children outside their regions; only the trained one may pick those.
@@ -238,7 +241,8 @@ def main(argv=None):
     evaluations = progress['evaluations']
     first = next((e for e in evaluations if e['success_rate'] >= SUCCESS_TARGET), None)
     result = dict(
-        settings, selector=args.selector, env_steps_to_95=first and first['env_steps'],
+        settings, selector=args.selector, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
+        env_steps_to_95=first and first['env_steps'],
         decisions_to_95=first and first['decisions'],
         env_steps=progress['env_steps'], decisions=progress['decisions'], episodes=progress['episodes'],
         eval_env_steps=progress['eval_env_steps'], final_success_rate=evaluations[-1]['success_rate'],

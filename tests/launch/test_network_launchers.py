@@ -142,6 +142,12 @@ def test_train_selector_runs_and_resumes(tmp_path):
     second = json.loads((out / 'result.json').read_text())
     assert second['env_steps'] >= 800
     assert second['episodes'] > first['episodes']
+    assert (second['eval_every'], second['eval_episodes']) == (2, 1)
+    # Where the evaluations come decides the first at 95%: a resume may not change them.
+    other = subprocess.run(_command(*args[:-5], '--eval-every', '3', '--eval-episodes', '1', '--no-progress',
+                                    '--max-env-steps', '1200'),
+                           cwd=_REPO, capture_output=True, text=True, timeout=600)
+    assert other.returncode != 0 and 'eval_every' in other.stderr
 
 
 def test_train_selector_resumes_after_a_kill(tmp_path):
@@ -221,6 +227,7 @@ def test_main_job_trains_both_selectors_and_says_where_its_outputs_are(tmp_path)
     assert root['selector'] == 'grasp_and_stack'
     assert root['dqn_overrides'] == {'learning_starts': 100, 'epsilon_decay_steps': 500,
                                      'target_update_period': 100, 'gradient_steps': 4}
+    assert (root['eval_every'], root['eval_episodes']) == (50, 10)  # The paper's evaluations.
     assert root['grasp_checkpoint'] == str(out / 'grasp_selector' / 'dqn.npz')
     evaluation = json.loads((out / 'evaluation.json').read_text())
     assert evaluation['episodes'] == 100 and evaluation['grasp_policy'].endswith('dqn.npz')
