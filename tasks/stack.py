@@ -65,6 +65,12 @@ class StackConfig:
     # from which recorded_start_share of the resets start instead of the parametric starts above.
     recorded_starts: Optional[Union[str, Tuple[str, ...]]] = None
     recorded_start_share: float = 0.5
+    # Choice, off by default (Table 1): also observe the finger line's signed yaw and pitch against the
+    # cube's nearest face, in degrees / 90, as Orient's and Lift's options of this name do; otherwise
+    # the policy must work out from the prism's and cube's quaternions which way to turn the wrist. With
+    # it Stack reached 95% sooner (307,200-332,800 samples against 384,000-563,200, 3 seeds) but did no
+    # better in the network (README, "What Stack does when it fails").
+    signed_finger_line: bool = False
 
     def __post_init__(self):
         geometry.axis_indices(self.grasp_axes)
@@ -90,20 +96,27 @@ class StackConcept(concept.ConceptDefinition):
         return velocities
 
     def feature_sizes(self):
-        return collections.OrderedDict(arm_joint_sin_cos=12, arm_joint_vel=6, prism_pose=7, cube_pose=7,
-                                       prism_to_cube_distance=1, prism_to_cube=3)
+        sizes = collections.OrderedDict(arm_joint_sin_cos=12, arm_joint_vel=6, prism_pose=7, cube_pose=7,
+                                        prism_to_cube_distance=1, prism_to_cube=3)
+        if self.config.signed_finger_line:
+            sizes['finger_line_yaw_pitch'] = 2
+        return sizes
 
     def features(self, world, context):
         del context  # Unused.
         arm = slice(0, constants.NUM_ARM_JOINTS)
         to_cube = world.cube_top_pos - world.prism_bottom_pos
-        return collections.OrderedDict(
+        features = collections.OrderedDict(
             arm_joint_sin_cos=concept.joint_sin_cos(world.joint_pos[arm]),
             arm_joint_vel=world.joint_vel[arm].copy(),
             prism_pose=np.concatenate([world.prism_pos, world.prism_quat]),
             cube_pose=np.concatenate([world.cube_pos, world.cube_quat]),
             prism_to_cube_distance=np.array([np.sqrt(to_cube @ to_cube)]),
             prism_to_cube=to_cube)
+        if self.config.signed_finger_line:
+            features['finger_line_yaw_pitch'] = concept.finger_line_yaw_pitch(world, self._axes,
+                                                                              world.cube_xmat)
+        return features
 
     def errors(self, world):
         """(prism bottom to cube top, theta_xy, theta_z), the finger line measured in the cube's frame."""

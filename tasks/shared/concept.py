@@ -56,10 +56,11 @@ def joint_sin_cos(joint_pos: np.ndarray) -> np.ndarray:
     return np.concatenate([np.sin(joint_pos), np.cos(joint_pos)])
 
 
-def finger_line_yaw_pitch(world, axes: tuple) -> np.ndarray:
-    """The finger line's signed yaw and pitch against the prism's nearest allowed axis, degrees / 90."""
-    return geometry.signed_line_orientation(geometry.finger_line(world.pinch_xmat), world.prism_xmat,
-                                            axes) / 90.0
+def finger_line_yaw_pitch(world, axes: tuple, frame_xmat=None) -> np.ndarray:
+    """The finger line's signed yaw and pitch against the nearest allowed axis of the prism (or of the
+    frame `frame_xmat`, the cube's for Stack), degrees / 90."""
+    xmat = world.prism_xmat if frame_xmat is None else frame_xmat
+    return geometry.signed_line_orientation(geometry.finger_line(world.pinch_xmat), xmat, axes) / 90.0
 
 
 def step_decay(t: int, step_limit: int) -> float:

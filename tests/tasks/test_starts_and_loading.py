@@ -9,6 +9,7 @@ import tasks
 from tasks import grasp_and_stack
 from tasks import lift
 from tasks import orient
+from tasks import stack
 from tasks.shared import constants
 from tasks.shared import geometry
 from tasks.shared import world as world_module
@@ -193,6 +194,25 @@ def test_lift_signed_finger_line_is_a_state_option():
     np.testing.assert_allclose(features['finger_line_yaw_pitch'] * 90, (90 - np.degrees(0.3), 0),
                                atol=1e-9)
     env = tasks.load('lift', seed=0, signed_finger_line=True)
+    assert env.observation_spec()['finger_line_yaw_pitch'].shape == (2,)
+
+
+def test_stack_signed_finger_line_is_a_state_option_measured_against_the_cube():
+    def yawed(angle):
+        return np.array([[np.cos(angle), -np.sin(angle), 0.], [np.sin(angle), np.cos(angle), 0.],
+                         [0., 0., 1.]]).reshape(-1)
+    world = helpers.synthetic_world(pinch_xmat=yawed(0.3))  # Finger line 17.2 degrees from world x.
+    assert 'finger_line_yaw_pitch' not in stack.StackConcept().features(world, None)
+    concept = stack.StackConcept(stack.StackConfig(signed_finger_line=True))
+    features = concept.features(world, None)
+    assert {name: value.size for name, value in features.items()} == concept.feature_sizes()
+    # The cube's nearest face is its x: turning the line back by 17.2 degrees lines it up.
+    np.testing.assert_allclose(features['finger_line_yaw_pitch'] * 90, (-np.degrees(0.3), 0), atol=1e-9)
+    # The cube yawed by 0.5 rad: now the line is 11.5 degrees short of its x, the other way.
+    turned = helpers.synthetic_world(pinch_xmat=yawed(0.3), cube_xmat=yawed(0.5))
+    np.testing.assert_allclose(concept.features(turned, None)['finger_line_yaw_pitch'] * 90,
+                               (np.degrees(0.2), 0), atol=1e-9)
+    env = tasks.load('stack', seed=0, signed_finger_line=True)
     assert env.observation_spec()['finger_line_yaw_pitch'].shape == (2,)
 
 
