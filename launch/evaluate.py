@@ -151,8 +151,8 @@ def main(argv=None):
     print(f'failures: {result["failures"] or "none"}')
     if result['failure_causes']:
         print(f'failure causes (the last control concept to fail): {result["failure_causes"]}')
-        print('failed episodes (`launch.record --seed {} --episode K` records one): {}'.format(
-            args.seed, ', '.join(f'{f["episode"]} ({f["cause"]})' for f in result['failed_episodes'])))
+        listed = ', '.join(f'{f["episode"]} ({f["cause"]})' for f in result['failed_episodes'])
+        print(f'failed episodes (`launch.record` with these flags and `--episode K` records one): {listed}')
     print(f'activations: {result["activations"]}')
     if args.json:
         common.write_json_atomically(args.json, result)
