@@ -286,7 +286,8 @@ class HierarchicalLoop:
         if self._timestep.last():
             self._episode_over = True
             self._outcome = self.environment.task.outcome  # A ConceptTask says how its episode ended.
-            terminations.extend(self._end_with_episode())
+            # Every activation still running ends with it: a time limit names the concepts it cut short.
+            terminations.extend(self._end_activations(0, self._outcome, by_episode_end=True))
         sim_time = float(self.environment.physics.data.time) - self._start_time
         record = StepRecord(self._episode_step, sim_time, path, action, rewards, terminations)
         if self.keep_trace:
@@ -318,16 +319,19 @@ class HierarchicalLoop:
             return Outcome.TIME_LIMIT
         return None
 
-    def _end_activations(self, depth: int, reason: Outcome) -> List[Termination]:
-        """Pops the activation at `depth` and all above it; its parent will pick again."""
+    def _end_activations(self, depth: int, reason: Outcome,
+                         by_episode_end: bool = False) -> List[Termination]:
+        """Pops the activation at `depth` and all above it; its parent will pick again. With
+        `by_episode_end` the environment's episode ended them (`depth` 0, `reason` its outcome)."""
         ended = []
         for activation in reversed(self._stack[depth:]):
             # Those above the one that ended go with it, as successes if they had reached their goal.
+            above = activation is not self._stack[depth]
             own = reason
-            if activation is not self._stack[depth] and activation.node.definition.succeeded(
-                    self.world, activation.context):
+            if above and activation.node.definition.succeeded(self.world, activation.context):
                 own = Outcome.SUCCESS
-            ended.append(Termination(self._episode_step, activation.node.name, own, activation.steps))
+            ended.append(Termination(self._episode_step, activation.node.name, own, activation.steps,
+                                     episode_end=by_episode_end and above))
         self.last_terminations.extend(ended)
         del self._stack[depth:]
         if self._stack:
@@ -335,21 +339,6 @@ class HierarchicalLoop:
         else:
             self._episode_over = True
             self._outcome = reason
-        return ended
-
-    def _end_with_episode(self) -> List[Termination]:
-        """Ends every activation still running when the environment's episode ends: the root with the
-        episode's outcome, each concept below it with its own success or else that outcome, so that a
-        time limit names the concept it cut short."""
-        ended = []
-        for activation in reversed(self._stack):
-            own = self._outcome
-            if activation is not self._stack[0] and activation.node.definition.succeeded(
-                    self.world, activation.context):
-                own = Outcome.SUCCESS
-            ended.append(Termination(self._episode_step, activation.node.name, own, activation.steps,
-                                     episode_end=activation is not self._stack[0]))
-        self.last_terminations.extend(ended)
         return ended
 
     def _count_activation(self, name):
