@@ -14,7 +14,7 @@ in the pinch frame and its turn about the finger line, and the concept's own err
 definition has them (Orient's and Stack's distance, theta_xy and theta_z).
 
 `--save-starts` also writes the full physics state at every activation's start, which a task replays
-as its starts (Stack's `--set "recorded_starts='FILE'"`): the concept then trains on the states the network
+as its starts (Lift's and Stack's `--set "recorded_starts='FILE'"`): the concept then trains on the states the network
 really hands it. `--selector-checkpoint` and `--grasp-checkpoint` run the network with trained
 selectors, as `launch.evaluate` does, since a trained root hands over in other states than its rule.
 """

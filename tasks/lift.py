@@ -7,7 +7,7 @@ opposed fingers 1 and 3; finger 2 gets no command, joints 4-6 hold still).
 
 import collections
 import dataclasses
-from typing import Optional
+from typing import Optional, Tuple, Union
 
 from dm_control import composer
 import numpy as np
@@ -17,6 +17,7 @@ from tasks.shared import concept
 from tasks.shared import constants
 from tasks.shared import geometry
 from tasks.shared import initializers
+from tasks.shared import recorded_starts
 from tasks.shared import world as world_module
 
 THUMB, FINGER_2, FINGER_3 = 6, 7, 8  # Indices of the fingers among the nine joints.
@@ -60,6 +61,11 @@ class LiftConfig:
     # than this many metres below the prism's centre, the hand pushed down past a prism it has not
     # pinched (greedy policies at 1 M samples timed out so, fingers open, 2-3.4 cm below it).
     hand_below_prism: Optional[float] = None
+    # Choice, a guiding terminal, off (None) by default: the episode ends when the prism tips more than
+    # this many degrees (`prism_tipped`). The paper ends Orient so at 15; in a network the Grasp
+    # selector's region does, so a Lift that tips the prism on the way up fails there, where its own
+    # task, without this, lets it go on.
+    tip_limit: Optional[float] = None
     lift_height: float = 0.05  # eps_h = h_max: height of the prism's centre above its rest, in metres.
     cylinder_radius: float = 0.04  # Paper: a tight virtual cylinder about the start; radius a choice.
     hand_distance_max: float = 0.1  # Pinch point to prism centre beyond which the episode ends. Choice.
@@ -74,20 +80,27 @@ class LiftConfig:
     # outer start_yaw_edge_fraction of +-start_yaw_range, where greedy policies failed most (finger
     # line 6-10 degrees off). Evaluations keep the uniform draw; with 0 no extra draw is made, so a seed
     # gives the same starts as before the option existed. Tested, it did not mend those failures
-    # (README, "What Lift needed").
+    # (docs/experiments.md, "What Lift needed").
     start_yaw_edge_share: float = 0.0
     start_yaw_edge_fraction: float = 0.3
     # Choice, off by default (Table 1): also observe the finger line's signed yaw and pitch against the
     # prism's grasp axis (its y), in degrees / 90, as Orient's option of this name does. Table 1 gives
     # Lift no prism orientation, so a start 10 degrees off looks like an aligned one until the fingers
     # push the prism. Greedy policies failed the same few starts, most 8-10 degrees off, whatever their
-    # seed; with this they still did, and with it and TRPO's entropy bonus one seed of three reached
-    # 98 of 100 at 1 M (README, "What Lift needed").
+    # seed; with this they still did, and with it and TRPO's entropy bonus one seed of three
+    # reached 98 of 100 at 1 M (docs/experiments.md, "What Lift needed").
     signed_finger_line: bool = False
+    # Choice, off (None) by default, as Stack's option of this name: an npz of physics states recorded
+    # at the network's Lift activations (`python -m launch.handoffs --concept lift --save-starts FILE`),
+    # or a tuple of them, from which recorded_start_share of the resets start instead of the parametric
+    # starts above.
+    recorded_starts: Optional[Union[str, Tuple[str, ...]]] = None
+    recorded_start_share: float = 0.5
 
     def __post_init__(self):
         concept.check_bonus('bonus', self.bonus, self.w_p + self.w_h, self.step_limit)
-        concept.check_positive_or_off(self, 'hand_below_prism')
+        recorded_starts.check_share(self.recorded_start_share)
+        concept.check_positive_or_off(self, 'hand_below_prism', 'tip_limit')
         for name in ('start_yaw_edge_share', 'start_yaw_edge_fraction'):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f'{name} must be in [0, 1], got {getattr(self, name)}')
@@ -155,6 +168,8 @@ class LiftConcept(concept.ConceptDefinition):
         return self.height(world) > self.config.lift_height
 
     def failure(self, world, context):
+        if self.config.tip_limit is not None and geometry.tilt_degrees(world.prism_xmat) > self.config.tip_limit:
+            return concept.Outcome.PRISM_TIPPED
         drift = world.prism_pos[:2] - context['prism_start_xy']
         if np.sqrt(drift @ drift) > self.config.cylinder_radius:
             return concept.Outcome.PRISM_LEFT_CYLINDER
@@ -222,4 +237,4 @@ def start_state(config: LiftConfig):
         raise composer.EpisodeInitializationError(
             f'no start in Orient\'s success set after {_START_TRIES} draws')
 
-    return initialize
+    return recorded_starts.or_parametric(initialize, config.recorded_starts, config.recorded_start_share)

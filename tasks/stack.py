@@ -76,8 +76,7 @@ class StackConfig:
         geometry.axis_indices(self.grasp_axes)
         concept.check_bonus('bonus', self.bonus, self.w_theta + self.w_d, self.step_limit)
         concept.check_positive_or_off(self, 'misaligned_height')
-        if not 0.0 <= self.recorded_start_share <= 1.0:
-            raise ValueError(f'recorded_start_share must be in [0, 1], got {self.recorded_start_share}')
+        recorded_starts.check_share(self.recorded_start_share)
 
 
 class StackConcept(concept.ConceptDefinition):
@@ -279,15 +278,7 @@ def start_state(config: StackConfig):
     grasp = ReferenceGrasps(np.linspace(*config.grasp_heights, config.num_grasps), config.grasp_pivot_range,
                             config.grasp_slide_range, config.grasp_drop_range)
 
-    recorded = None
-    if config.recorded_starts is not None:
-        recorded = recorded_starts.RecordedStarts(config.recorded_starts)
-
     def initialize(physics, world, poser, random_state):
-        if recorded is not None and random_state.uniform() < config.recorded_start_share:
-            recorded.check_model(physics.model)
-            recorded.restore(physics, random_state)
-            return
         grasp.ensure(physics, world, poser, random_state, config.finger_close_command)
         prism, cube = initializers.sample_prop_poses(random_state)
         initializers.place_props_on_table(physics, world, prism, cube)
@@ -300,4 +291,4 @@ def start_state(config: StackConfig):
                             num_steps=initializers.SETTLE_STEPS)
         initializers.add_joint_velocity_noise(physics, world, random_state, config.start_joint_speed)
 
-    return initialize
+    return recorded_starts.or_parametric(initialize, config.recorded_starts, config.recorded_start_share)

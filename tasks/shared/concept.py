@@ -25,7 +25,7 @@ class Outcome(str, enum.Enum):
     SUCCESS = 'success'
     TIME_LIMIT = 'time_limit'
     HAND_TOO_FAR = 'hand_too_far'  # Orient, Lift: the pinch point left the region around the prism.
-    PRISM_TIPPED = 'prism_tipped'  # Orient: the prism tipped more than the limit.
+    PRISM_TIPPED = 'prism_tipped'  # Orient (Lift optionally; Grasp's region): the prism tipped past the limit.
     TURNED_AWAY = 'turned_away'  # Orient: the finger line turned further off than at its start.
     # Orient (Stack optionally): came down near the prism (Orient) or the cube (Stack) not yet lined up.
     DESCENDED_MISALIGNED = 'descended_misaligned'

@@ -97,6 +97,30 @@ class RecordedStarts:
         return index
 
 
+def check_share(share: float) -> None:
+    """Raises ValueError unless `share`, a task's recorded_start_share, is a probability."""
+    if not 0.0 <= share <= 1.0:
+        raise ValueError(f'recorded_start_share must be in [0, 1], got {share}')
+
+
+def or_parametric(initialize, paths, share: float):
+    """A task's start initializer that restores one of the states recorded in `paths` for `share` of
+    its resets and draws the task's parametric start (`initialize`) for the rest; `initialize`
+    itself where `paths` is None, so that a task without recorded starts draws exactly what it did."""
+    if paths is None:
+        return initialize
+    recorded = RecordedStarts(paths)
+
+    def initialize_or_restore(physics, world, poser, random_state):
+        if random_state.uniform() < share:
+            recorded.check_model(physics.model)
+            recorded.restore(physics, random_state)
+            return
+        initialize(physics, world, poser, random_state)
+
+    return initialize_or_restore
+
+
 def physics_state(physics):
     """(qpos, qvel, act) of `physics`, copied."""
     return physics.data.qpos.copy(), physics.data.qvel.copy(), physics.data.act.copy()

@@ -2,8 +2,8 @@
 
 Greedy Lift policies levelled off at 90-95%, the same few starts (the finger line 8-10 degrees off the
 prism's axis) failing whatever the seed: about 1 in 10 starts, a few per 1,024-step batch. Replaying
-them took 6 seeds of 8 to 95% by 1 M samples, where 1 of 5 got there without (README, "What Lift
-needed", item 10). Like prioritized level replay (Jiang et al., 2021), a task given a
+them took 6 seeds of 8 to 95% by 1 M samples, where 1 of 5 got there without (docs/experiments.md, "What
+Lift needed", item 10). Like prioritized level replay (Jiang et al., 2021), a task given a
 `FailedStartReplay` remembers the full physics state of each start whose episode did not succeed
 (time limit included) and begins `share` of its resets from one of them, drawn at random and taken out
 of the buffer; it goes back in if it fails again. Only training environments get one: evaluations

@@ -19,21 +19,27 @@ def _record(tmp_path, num_states=3, seed=0):
     return str(path), states
 
 
-def test_stack_restores_a_recorded_state_exactly(tmp_path):
+@pytest.mark.parametrize('task', ['lift', 'stack'])
+def test_a_task_restores_a_recorded_state_exactly(tmp_path, task):
     path, states = _record(tmp_path)
-    env = tasks.load('stack', seed=1, recorded_starts=path, recorded_start_share=1.0)
+    env = tasks.load(task, seed=1, recorded_starts=path, recorded_start_share=1.0)
     recorded_qpos = {tuple(qpos) for qpos, _, _ in states}
     for _ in range(4):
         timestep = env.reset()
         assert tuple(env.physics.data.qpos) in recorded_qpos
         prism = env.task.world_state.prism_pos
-        np.testing.assert_array_equal(timestep.observation['prism_pose'][:3], prism)
+        if task == 'stack':
+            np.testing.assert_array_equal(timestep.observation['prism_pose'][:3], prism)
+        else:  # Lift's cylinder is centred where the restored state put the prism.
+            np.testing.assert_array_equal(env.task.context['prism_start_xy'], prism[:2])
+            np.testing.assert_array_equal(timestep.observation['prism_xy_from_start'], np.zeros(2))
     assert env.task.context is not None  # The concept began from the restored state.
 
 
-def test_share_zero_keeps_the_parametric_starts(tmp_path):
+@pytest.mark.parametrize('task', ['lift', 'stack'])
+def test_share_zero_keeps_the_parametric_starts(tmp_path, task):
     path, _ = _record(tmp_path, num_states=1)
-    env = tasks.load('stack', seed=3, recorded_starts=path, recorded_start_share=0.0)
+    env = tasks.load(task, seed=3, recorded_starts=path, recorded_start_share=0.0)
     recorded = recorded_starts.RecordedStarts(path)
     for _ in range(2):
         env.reset()
@@ -77,6 +83,8 @@ def test_non_finite_states_are_refused(tmp_path):
 def test_share_outside_the_unit_interval_is_refused():
     with pytest.raises(ValueError, match=r'recorded_start_share must be in \[0, 1\], got 1.5'):
         tasks.make_config('stack', recorded_start_share=1.5)
+    with pytest.raises(ValueError, match=r'recorded_start_share must be in \[0, 1\], got -0.1'):
+        tasks.make_config('lift', recorded_start_share=-0.1)
 
 
 def test_several_files_are_one_pool(tmp_path):

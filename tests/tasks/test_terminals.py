@@ -139,6 +139,27 @@ def test_lift_hand_below_the_prism_is_an_optional_terminal(below, expected):
         _assert_terminal(timestep, outcome, expected)
 
 
+@pytest.mark.parametrize('limit, expected', [(None, None), (15.0, Outcome.PRISM_TIPPED)])
+def test_lift_tip_limit_is_an_optional_terminal(limit, expected):
+    env = tasks.load('lift', seed=0, tip_limit=limit)
+    env.reset()
+    prism = env.task.world_state.prism_pos.copy()
+    tilt = np.radians(30)
+    prism[2] = 0.025  # Clear of the table when tipped; it settles to about 25 degrees in one step.
+    helpers.move_prism(env, prism, [np.cos(tilt / 2), np.sin(tilt / 2), 0., 0.])
+    timestep, outcome = _step_once(env)
+    assert geometry.tilt_degrees(env.task.world_state.prism_xmat) > 20.0
+    if expected is None:
+        assert not timestep.last() and outcome is None
+    else:
+        _assert_terminal(timestep, outcome, expected)
+
+
+def test_lift_tip_limit_must_be_positive_or_off():
+    with pytest.raises(ValueError, match='`tip_limit` must be positive or None, got 0.0'):
+        tasks.make_config('lift', tip_limit=0.0)
+
+
 def test_lift_hand_too_far():
     env = tasks.load('lift', seed=0)
     env.reset()
