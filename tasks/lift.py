@@ -168,7 +168,8 @@ class LiftConcept(concept.ConceptDefinition):
         return self.height(world) > self.config.lift_height
 
     def failure(self, world, context):
-        if self.config.tip_limit is not None and geometry.tilt_degrees(world.prism_xmat) > self.config.tip_limit:
+        tip_limit = self.config.tip_limit
+        if tip_limit is not None and geometry.tilt_degrees(world.prism_xmat) > tip_limit:
             return concept.Outcome.PRISM_TIPPED
         drift = world.prism_pos[:2] - context['prism_start_xy']
         if np.sqrt(drift @ drift) > self.config.cylinder_radius:
