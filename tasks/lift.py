@@ -99,11 +99,9 @@ class LiftConfig:
 
     def __post_init__(self):
         concept.check_bonus('bonus', self.bonus, self.w_p + self.w_h, self.step_limit)
-        recorded_starts.check_share(self.recorded_start_share)
         concept.check_positive_or_off(self, 'hand_below_prism', 'tip_limit')
-        for name in ('start_yaw_edge_share', 'start_yaw_edge_fraction'):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f'{name} must be in [0, 1], got {getattr(self, name)}')
+        concept.check_in_unit_interval(self, 'start_yaw_edge_share', 'start_yaw_edge_fraction',
+                                       'recorded_start_share')
 
 
 class LiftConcept(concept.ConceptDefinition):

@@ -76,7 +76,7 @@ class StackConfig:
         geometry.axis_indices(self.grasp_axes)
         concept.check_bonus('bonus', self.bonus, self.w_theta + self.w_d, self.step_limit)
         concept.check_positive_or_off(self, 'misaligned_height')
-        recorded_starts.check_share(self.recorded_start_share)
+        concept.check_in_unit_interval(self, 'recorded_start_share')
 
 
 class StackConcept(concept.ConceptDefinition):

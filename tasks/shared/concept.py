@@ -162,6 +162,14 @@ class ConceptDefinition(abc.ABC):
         return None
 
 
+def check_in_unit_interval(config, *names: str):
+    """Raises unless each named field of `config` (a share of the resets, a fraction) is in [0, 1]."""
+    for name in names:
+        value = getattr(config, name)
+        if not 0.0 <= value <= 1.0:
+            raise ValueError(f'{name} must be in [0, 1], got {value}')
+
+
 def check_positive_or_off(config, *names: str):
     """Raises unless each named field of `config` is positive or None (an optional terminal, off)."""
     for name in names:

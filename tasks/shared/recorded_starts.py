@@ -97,12 +97,6 @@ class RecordedStarts:
         return index
 
 
-def check_share(share: float) -> None:
-    """Raises ValueError unless `share`, a task's recorded_start_share, is a probability."""
-    if not 0.0 <= share <= 1.0:
-        raise ValueError(f'recorded_start_share must be in [0, 1], got {share}')
-
-
 def or_parametric(initialize, paths, share: float):
     """A task's start initializer that restores one of the states recorded in `paths` for `share` of
     its resets and draws the task's parametric start (`initialize`) for the rest; `initialize`
