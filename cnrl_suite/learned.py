@@ -14,8 +14,10 @@ from dm_env import specs
 import numpy as np
 
 from agents.dqn import actor as dqn_actor
+from agents.dqn import agent as dqn_agent
 from agents.trpo import agent as trpo_agent
 from cnrl_suite import concepts
+from cnrl_suite import hierarchy
 import tasks
 from tasks.shared import assets
 
@@ -62,12 +64,38 @@ class TRPOConceptPolicy:
         return self._actor.select_action(state)
 
 
+def dqn_selector_policies(checkpoints, network_name: str, concept_source: str,
+                          invalid_child: str = 'mask') -> dict:
+    """`library.build` keyword arguments that give each selector in `checkpoints` ({name: path}) the
+    greedy DQN policy of its `train_selector` checkpoint; selectors left out (or None) keep their rules.
+
+    Raises:
+      ValueError: the network has no such selector.
+      agents.checkpointing.CheckpointError: a checkpoint is missing, corrupt or for another selector.
+    """
+    from cnrl_suite import library  # pylint: disable=g-import-not-at-top  (library imports this lazily)
+    given = {selector: path for selector, path in checkpoints.items() if path}
+    keywords = {selector: library.policy_keyword(network_name, selector) for selector in given}
+    if not given:
+        return {}
+    # One network serves every selector's specs: building it loads the concepts and an environment.
+    network = library.build(network_name, concept_source, invalid_child=invalid_child)
+    loop = hierarchy.HierarchicalLoop(network, keep_trace=False)
+    return {keywords[selector]: DQNSelectorPolicy(dqn_agent.DQN.from_checkpoint(
+        path, hierarchy.SelectorEnvironment(loop, selector))) for selector, path in given.items()}
+
+
+def load_trpo_agent(path: str, concept: str, overrides=None):
+    """The TRPO agent of checkpoint `path`, trained in task `concept` with config `overrides`; no
+    rollout workers (close it when done)."""
+    return trpo_agent.TRPO.from_checkpoint(
+        path, functools.partial(tasks.load, concept, **(overrides or {})), num_workers=0)
+
+
 def load_trpo_policy(path: str, definition) -> TRPOConceptPolicy:
     """The deterministic policy of a TRPO checkpoint trained in `definition`'s task."""
     # The task only supplies specs here; built with the definition's config, as state options change them.
-    config = dataclasses.asdict(definition.config)
-    agent = trpo_agent.TRPO.from_checkpoint(path, functools.partial(tasks.load, definition.name, **config),
-                                            num_workers=0)
+    agent = load_trpo_agent(path, definition.name, dataclasses.asdict(definition.config))
     try:
         actor = agent.actor(deterministic=True)
     finally:

@@ -4,9 +4,10 @@
 from dm_env import specs
 import numpy as np
 
-from cnrl_suite import classical
 from cnrl_suite import concepts
 from cnrl_suite import network as network_module
+from cnrl_suite import scripted
+from cnrl_suite import staging
 from cnrl_suite import transforms
 from cnrl_suite import validity
 from tasks import grasp as grasp_module
@@ -14,6 +15,7 @@ from tasks import grasp_and_stack
 from tasks import lift
 from tasks import orient
 from tasks import stack
+from tasks.shared import geometry
 
 NETWORKS = ('flat', 'multilevel')
 CONCEPT_SOURCES = ('scripted', 'learned', 'mixed')
@@ -45,10 +47,10 @@ DEPLOYMENT_START_CHANGES = {'stack': {'d_max': STACK_START_DISTANCE}}
 def staging_concepts():
     """Staging-1 and Staging-2: classical IK concepts in every network."""
     return [
-        concepts.ControlConcept(classical.Staging1Concept(), classical.Staging1Controller(),
+        concepts.ControlConcept(staging.Staging1Concept(), scripted.Staging1Controller(),
                                 state_transform=transforms.world_passthrough('staging_1'),
                                 kind='classical'),
-        concepts.ControlConcept(classical.Staging2Concept(), classical.Staging2Controller(),
+        concepts.ControlConcept(staging.Staging2Concept(), scripted.Staging2Controller(),
                                 state_transform=transforms.world_passthrough('staging_2'),
                                 kind='classical'),
     ]
@@ -57,11 +59,11 @@ def staging_concepts():
 def scripted_control_concepts():
     """Orient, Lift and Stack with IK-scripted policies over their own definitions."""
     return [
-        concepts.ControlConcept(orient.OrientConcept(), classical.ScriptedOrient(),
+        concepts.ControlConcept(orient.OrientConcept(), scripted.ScriptedOrient(),
                                 state_transform=transforms.world_passthrough('orient'), kind='scripted'),
-        concepts.ControlConcept(lift.LiftConcept(), classical.ScriptedLift(),
+        concepts.ControlConcept(lift.LiftConcept(), scripted.ScriptedLift(),
                                 state_transform=transforms.world_passthrough('lift'), kind='scripted'),
-        concepts.ControlConcept(stack.StackConcept(), classical.ScriptedStack(),
+        concepts.ControlConcept(stack.StackConcept(), scripted.ScriptedStack(),
                                 state_transform=transforms.world_passthrough('stack'), kind='scripted'),
     ]
 
@@ -103,7 +105,7 @@ def _stage_rule(children, grasp_names):
     def rule(world, legal):
         if _lifted(world):
             preferences = ('stack', 'staging_2') if _FULL.stage(world) == 3 else ('staging_2', 'stack')
-        elif classical.geometry.distance(world.pinch_pos, world.prism_pos) < _NEAR_PRISM:
+        elif geometry.distance(world.pinch_pos, world.prism_pos) < _NEAR_PRISM:
             preferences = grasp_names(world) + ('staging_1',)
         else:
             preferences = ('staging_1',) + grasp_names(world)

@@ -8,17 +8,17 @@ time limit).
 """
 
 import argparse
-import functools
 
-from agents.trpo import agent as trpo_agent
+from agents import checkpointing
+from cnrl_suite import evaluation
+from cnrl_suite.training import concept as concept_training
 from launch import common
-from launch import train_concept
 import tasks
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--concept', choices=train_concept.TRAINABLE, required=True)
+    parser.add_argument('--concept', choices=concept_training.TRAINABLE, required=True)
     parser.add_argument('--checkpoint', required=True)
     parser.add_argument('--episodes', type=int, default=100)
     parser.add_argument('--seed', type=int, default=0)
@@ -29,23 +29,15 @@ def main(argv=None):
     try:
         overrides = common.parse_overrides(args.set)
         tasks.make_config(args.concept, **overrides)
-    except (argparse.ArgumentTypeError, ValueError, TypeError) as e:
+        result = evaluation.evaluate_concept_checkpoint(args.concept, args.checkpoint, args.episodes,
+                                                        args.seed, overrides).to_dict()
+    except (argparse.ArgumentTypeError, ValueError, TypeError, checkpointing.CheckpointError) as e:
         parser.error(str(e))
-    agent = trpo_agent.TRPO.from_checkpoint(
-        args.checkpoint, functools.partial(tasks.load, args.concept, **overrides), num_workers=0)
-    try:
-        rate, mean_return, outcomes = train_concept.evaluate_policy(
-            agent.actor(deterministic=True), args.concept, args.seed, args.episodes, overrides)
-        steps = agent.num_steps
-    finally:
-        agent.close()
-    result = dict(concept=args.concept, checkpoint=args.checkpoint, trained_steps=steps,
-                  overrides=overrides, episodes=args.episodes, seed=args.seed, success_rate=rate, mean_return=mean_return,
-                  outcomes=outcomes)
-    print(f'{args.concept}: {100 * rate:.1f}% of {args.episodes} episodes succeeded '
-          f'(checkpoint after {steps} steps); outcomes {outcomes}; mean return {mean_return:.2f}')
+    print(f'{args.concept}: {100 * result["success_rate"]:.1f}% of {args.episodes} episodes succeeded '
+          f'(checkpoint after {result["trained_steps"]} steps); outcomes {result["outcomes"]}; mean return '
+          f'{result["mean_return"]:.2f}')
     if args.json:
-        common.write_json_atomically(args.json, result)
+        common.write_json(args.json, result)
     return result
 
 

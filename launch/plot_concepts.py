@@ -18,7 +18,7 @@ import warnings
 
 import numpy as np
 
-from launch import common
+from cnrl_suite.training import runs as runs_lib
 
 
 def load_runs(patterns):
@@ -27,7 +27,7 @@ def load_runs(patterns):
         for directory in sorted(glob.glob(pattern)):
             path = os.path.join(directory, 'progress.json')
             if os.path.exists(path):
-                progress = common.read_json(path)
+                progress = runs_lib.read_json(path)
                 if progress.get('updates'):
                     runs.append((directory, progress))
     return runs
@@ -44,7 +44,7 @@ def on_grid(steps, values, grid):
 def evaluation_summary(evaluations, mean_from: int, mean_to: Optional[int] = None) -> dict:
     """The first training evaluation at 95% or more, the best, and the mean rate over
     [`mean_from`, `mean_to`] samples (to the end if None)."""
-    first = common.first_evaluation_reaching(evaluations, 0.95)
+    first = runs_lib.first_evaluation_reaching(evaluations, 0.95)
     best = max(evaluations, key=lambda e: e['success_rate'])  # The first of equals, as best.npz keeps.
     late = [e['success_rate'] for e in evaluations
             if e['env_steps'] >= mean_from and (mean_to is None or e['env_steps'] <= mean_to)]
@@ -66,28 +66,14 @@ def _describe(summary) -> str:
     return text
 
 
-def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--runs', nargs='+', required=True, help='run directories or glob patterns')
-    parser.add_argument('--out', required=True, help='the PNG to write')
-    parser.add_argument('--label', default=None)
-    parser.add_argument('--mean-from', type=int, default=None,
-                        help='samples from which to average the training evaluations (default: 70%% of '
-                             'the longest run)')
-    parser.add_argument('--mean-to', type=int, default=None, help='... and up to which (default: the end)')
-    args = parser.parse_args(argv)
-    runs = load_runs(args.runs)
-    if not runs:
-        parser.error(f'no train_concept runs in {args.runs}')
+def _plot(runs, out: str, label) -> None:
+    """Mean training return with its min-to-max band, and each seed's evaluation success rate."""
     last = max(p['updates'][-1]['env_steps'] for _, p in runs)
-    mean_from = int(0.7 * last) if args.mean_from is None else args.mean_from
-    for directory, progress in runs:
-        if progress['evaluations']:
-            summary = evaluation_summary(progress['evaluations'], mean_from, args.mean_to)
-            print(f'{directory}: {_describe(summary)}')
     grid = np.linspace(0, last, 300)
     returns = np.array([on_grid([u['env_steps'] for u in p['updates']],
                                 [u['mean_episode_return'] for u in p['updates']], grid) for _, p in runs])
+    import matplotlib  # pylint: disable=g-import-not-at-top
+    matplotlib.use('Agg')
     import matplotlib.pyplot as plt  # pylint: disable=g-import-not-at-top
     figure, axes = plt.subplots(1, 2, figsize=(11, 4))
     with warnings.catch_warnings():  # Grid points past every run's end are nan, as intended.
@@ -107,11 +93,33 @@ def main(argv=None):
         axis.set_xlabel('environment steps (samples)')
         axis.grid(alpha=0.3)
         axis.legend(loc='lower right')
-    figure.suptitle(args.label or f'TRPO {runs[0][1]["settings"]["concept"]}')
+    figure.suptitle(label or f'TRPO {runs[0][1]["settings"]["concept"]}')
     figure.tight_layout()
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    figure.savefig(args.out, dpi=100)
+    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+    figure.savefig(out, dpi=100)
     plt.close(figure)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--runs', nargs='+', required=True, help='run directories or glob patterns')
+    parser.add_argument('--out', required=True, help='the PNG to write')
+    parser.add_argument('--label', default=None)
+    parser.add_argument('--mean-from', type=int, default=None,
+                        help='samples from which to average the training evaluations (default: 70%% of '
+                             'the longest run)')
+    parser.add_argument('--mean-to', type=int, default=None, help='... and up to which (default: the end)')
+    args = parser.parse_args(argv)
+    runs = load_runs(args.runs)
+    if not runs:
+        parser.error(f'no train_concept runs in {args.runs}')
+    last = max(p['updates'][-1]['env_steps'] for _, p in runs)
+    mean_from = int(0.7 * last) if args.mean_from is None else args.mean_from
+    for directory, progress in runs:
+        if progress['evaluations']:
+            summary = evaluation_summary(progress['evaluations'], mean_from, args.mean_to)
+            print(f'{directory}: {_describe(summary)}')
+    _plot(runs, args.out, args.label)
     print(f'wrote {args.out} ({len(runs)} runs)')
 
 

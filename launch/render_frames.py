@@ -6,43 +6,21 @@ Rendering needs no display: MUJOCO_GL=egl (Mesa's software EGL) or osmesa. It is
 the environment says otherwise.
 """
 
-import argparse
 import os
 
-os.environ.setdefault('MUJOCO_GL', 'egl')
+os.environ.setdefault('MUJOCO_GL', 'egl')  # Before MuJoCo is imported: rendering needs no display.
 
-import matplotlib  # pylint: disable=g-import-not-at-top
-matplotlib.use('Agg')
-import matplotlib.pyplot as plt  # pylint: disable=g-import-not-at-top
+import argparse
 
-import tasks  # pylint: disable=g-import-not-at-top
-
-CAMERAS = ('front', 'side')
-HEIGHT, WIDTH = 480, 640
+from cnrl_suite import rendering
 
 
-def render_start_frames(out_dir: str, seed: int = 0):
-    """Renders each task's first observation from each camera; returns the written paths."""
-    os.makedirs(out_dir, exist_ok=True)
-    paths = []
-    for name in tasks.TASKS:
-        env = tasks.load(name, seed=seed)
-        env.reset()
-        for camera in CAMERAS:
-            pixels = env.physics.render(height=HEIGHT, width=WIDTH, camera_id=camera)
-            path = os.path.join(out_dir, f'{name}_{camera}.png')
-            plt.imsave(path, pixels)
-            paths.append(path)
-        env.close()
-    return paths
-
-
-def main():
+def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--out', default='outputs/frames')
     parser.add_argument('--seed', type=int, default=0)
-    args = parser.parse_args()
-    for path in render_start_frames(args.out, args.seed):
+    args = parser.parse_args(argv)
+    for path in rendering.render_start_frames(args.out, args.seed):
         print(path)
 
 

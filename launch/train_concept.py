@@ -28,61 +28,21 @@ buffer, emptied when a run resumes.
 
 import argparse
 import dataclasses
-import functools
-import math
-import os
 import shlex
 import sys
-import time
-
-import numpy as np
-import tqdm
 
 from agents import checkpointing
 from agents.trpo import agent as trpo_agent
 from agents.trpo import config as trpo_config
-from cnrl_suite import learned
+from cnrl_suite import training
+from cnrl_suite.training import concept as concept_training
 from launch import common
-import tasks
-from tasks.shared import concept as concept_module
 from tasks.shared import configs
-from tasks.shared import start_replay
-
-# The network's control concepts, and the full task: the monolithic baseline.
-TRAINABLE = learned.CONTROL_CONCEPTS + ('grasp_and_stack',)
-_EVAL_SEED_OFFSET = 100_000
 
 
-def evaluate_policy(actor, concept, seed, episodes, overrides=None):
-    """(success rate, mean return, outcome counts) of `actor` without exploration."""
-    environment = tasks.load(concept, seed=seed, **(overrides or {}))
-    successes, returns, outcomes = 0, [], {}
-    for _ in range(episodes):
-        timestep = environment.reset()
-        total = 0.0
-        while not timestep.last():
-            timestep = environment.step(actor.select_action(timestep.observation))
-            total += timestep.reward
-        outcome = environment.task.outcome
-        outcomes[outcome.value] = outcomes.get(outcome.value, 0) + 1
-        successes += outcome is concept_module.Outcome.SUCCESS
-        returns.append(total)
-    environment.close()
-    return successes / episodes, float(np.mean(returns)), outcomes
-
-
-def training_environment(concept, overrides, replay_share=0.0, seed=None):
-    """The task a rollout worker steps: `concept`'s, replaying failed starts for `replay_share` of its
-    resets when that is positive."""
-    environment = tasks.load(concept, seed=seed, **overrides)
-    if replay_share:
-        environment.task.replay_failed_starts(start_replay.FailedStartReplay(replay_share))
-    return environment
-
-
-def main(argv=None):
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--concept', choices=TRAINABLE, required=True)
+    parser.add_argument('--concept', choices=concept_training.TRAINABLE, required=True)
     parser.add_argument('--steps', type=int, required=True, help='environment steps to train for')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--out', required=True)
@@ -101,123 +61,45 @@ def main(argv=None):
     parser.add_argument('--replay-failed-starts', type=float, default=0.0, metavar='SHARE',
                         help='share of training resets that replay a failed start (default 0: none)')
     parser.add_argument('--no-progress', action='store_true')
+    return parser
+
+
+def _configs(args):
+    """The run's config and TRPO's, from the flags."""
+    config = training.ConceptTrainingConfig(
+        concept=args.concept, steps=args.steps, task_overrides=common.parse_overrides(args.set),
+        workers=args.workers, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
+        target_success=args.target_success, init_from=args.init_from,
+        replay_failed_starts=args.replay_failed_starts)
+    trpo_overrides = common.parse_overrides(args.trpo, '--trpo')
+    if args.init_from:
+        return config, dataclasses.replace(trpo_agent.TRPO.checkpoint_config(args.init_from), **trpo_overrides)
+    return config, configs.with_overrides(trpo_config.TRPOConfig, trpo_overrides)
+
+
+def _print_result(result, out: str) -> None:
+    print(f'{result.settings["concept"]}: {result.env_steps} steps, final success '
+          f'{result.final_success_rate:.2f}, best {result.best_success_rate:.2f}')
+    print(f'agent share of wall time: {100 * result.agent_share_of_wall_time:.1f}% (learner '
+          f'{result.learner_seconds:.1f} s, acting {result.actor_seconds:.1f} s, environment '
+          f'{result.environment_seconds:.1f} s)')
+    print(f'outputs: {out}/ (trpo.npz, best.npz, metrics.csv, evaluations.csv, learning_curve.png, '
+          f'result.json)')
+
+
+def main(argv=None):
+    parser = _parser()
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
-    if args.steps <= 0:
-        parser.error('--steps must be positive')
-    if not 0.0 <= args.replay_failed_starts < 1.0:
-        parser.error(f'--replay-failed-starts must be in [0, 1), got {args.replay_failed_starts}')
+    command = ' '.join(['python -m launch.train_concept'] + [shlex.quote(a) for a in argv])
     try:
-        overrides = common.parse_overrides(args.set)
-        tasks.make_config(args.concept, **overrides)
-        trpo_overrides = common.parse_overrides(args.trpo)
-        config = configs.with_overrides(trpo_config.TRPOConfig, trpo_overrides)
-        if args.init_from:
-            config = dataclasses.replace(trpo_agent.TRPO.checkpoint_config(args.init_from),
-                                         **trpo_overrides)
+        config, trpo = _configs(args)
+        result = training.train_concept(config, trpo, args.out, args.seed, progress_bar=not args.no_progress,
+                                        command=command)
     except (argparse.ArgumentTypeError, ValueError, TypeError, checkpointing.CheckpointError) as e:
         parser.error(str(e))
-    os.makedirs(args.out, exist_ok=True)
-    checkpoint = os.path.join(args.out, 'trpo.npz')
-    best = os.path.join(args.out, 'best.npz')
-    progress_path = os.path.join(args.out, 'progress.json')
-    settings = dict(concept=args.concept, seed=args.seed)
-    if overrides:  # Absent for the paper's task, so that runs from before --set existed still resume.
-        settings['overrides'] = overrides
-    if trpo_overrides:
-        settings['trpo_overrides'] = trpo_overrides
-    if args.init_from:
-        settings['init_from'] = args.init_from
-    if args.replay_failed_starts:
-        settings['replay_failed_starts'] = args.replay_failed_starts
-    factory = functools.partial(training_environment, args.concept, overrides, args.replay_failed_starts)
-    progress = dict(settings=settings, updates=[], evaluations=[], wall_seconds=0.0, best_success=-1.0)
-    try:
-        stored = common.load_progress(progress_path, settings, checkpoint)
-    except ValueError as e:
-        parser.error(str(e))
-    if stored is not None:
-        agent = trpo_agent.TRPO.from_checkpoint(checkpoint, factory, seed=args.seed, num_workers=args.workers)
-        progress = stored
-        print(f'resuming from {checkpoint}: {agent.num_steps} steps, {agent.num_updates} updates')
-    else:
-        agent = trpo_agent.TRPO(factory, config, seed=args.seed, num_workers=args.workers)
-        if args.init_from:
-            try:
-                agent.load_weights(args.init_from)
-            except checkpointing.CheckpointError as e:
-                agent.close()
-                parser.error(str(e))
-            print(f'fine-tuning from {args.init_from}')
-    progress['eval_episodes'] = args.eval_episodes
-    progress.setdefault('commands', []).append(
-        ' '.join(['python -m launch.train_concept'] + [shlex.quote(a) for a in argv]))
-
-    def evaluate_and_save():
-        rate, mean_return, outcomes = evaluate_policy(
-            agent.actor(deterministic=True), args.concept,
-            args.seed + _EVAL_SEED_OFFSET + agent.num_updates, args.eval_episodes, overrides)
-        progress['evaluations'].append(dict(updates=agent.num_updates, env_steps=agent.num_steps,
-                                            success_rate=rate, mean_return=mean_return,
-                                            outcomes=str(outcomes)))
-        agent.save(checkpoint)
-        if rate > progress['best_success']:
-            progress['best_success'] = rate
-            agent.save(best)
-        common.write_json_atomically(progress_path, progress)
-        common.write_csv(os.path.join(args.out, 'metrics.csv'), progress['updates'])
-        common.write_csv(os.path.join(args.out, 'evaluations.csv'), progress['evaluations'])
-        return rate
-
-    start = time.perf_counter()
-    timing_before = dict(agent.timing)
-    bar = tqdm.tqdm(total=args.steps, initial=min(agent.num_steps, args.steps), unit='step',
-                    desc=f'TRPO {args.concept}', disable=args.no_progress)
-    try:
-        while agent.num_steps < args.steps:
-            metrics = agent.update()
-            bar.n = min(agent.num_steps, args.steps)
-            bar.refresh()
-            progress['updates'].append(dict(
-                updates=agent.num_updates, env_steps=agent.num_steps,
-                mean_episode_return=metrics['mean_episode_return'], episodes=len(metrics['episode_returns']),
-                mean_kl=float(metrics['mean_kl']), entropy=float(metrics['entropy']),
-                value_loss=float(metrics['value_loss'])))
-            if not math.isnan(metrics['mean_episode_return']):
-                bar.set_postfix(ret=f'{metrics["mean_episode_return"]:.1f}')
-            if agent.num_updates % args.eval_every == 0:
-                rate = evaluate_and_save()
-                bar.set_postfix(ret=f'{metrics["mean_episode_return"]:.1f}', success=f'{rate:.2f}')
-                if args.target_success is not None and rate >= args.target_success:
-                    break
-        bar.close()
-        if not progress['evaluations'] or progress['evaluations'][-1]['updates'] != agent.num_updates:
-            evaluate_and_save()
-    finally:
-        progress['wall_seconds'] += time.perf_counter() - start
-        timing = {k: agent.timing[k] - timing_before.get(k, 0.0) for k in agent.timing}
-        agent.close()
-    common.write_json_atomically(progress_path, progress)
-    wall = max(time.perf_counter() - start, 1e-9)
-    agent_seconds = timing['learner_seconds'] + timing['actor_seconds']
-    evaluations = progress['evaluations']
-    result = dict(**settings, commands=progress['commands'], env_steps=agent.num_steps, updates=agent.num_updates,
-                  final_success_rate=evaluations[-1]['success_rate'], best_success_rate=progress['best_success'],
-                  agent_seconds=agent_seconds, environment_seconds=timing['environment_seconds'],
-                  agent_share_of_wall_time=agent_seconds / wall, trpo_config=dataclasses.asdict(config))
-    common.write_json_atomically(os.path.join(args.out, 'result.json'), result)
-    updates = progress['updates']
-    common.plot_curve(os.path.join(args.out, 'learning_curve.png'), [u['env_steps'] for u in updates],
-                      {'mean training episode return': [u['mean_episode_return'] for u in updates]},
-                      'environment steps', f'TRPO {args.concept}, seed {args.seed}')
-    print(f'{args.concept}: {agent.num_steps} steps, final success {result["final_success_rate"]:.2f}, '
-          f'best {result["best_success_rate"]:.2f}')
-    print(f'agent share of wall time: {100 * result["agent_share_of_wall_time"]:.1f}% (learner '
-          f'{timing["learner_seconds"]:.1f} s, acting {timing["actor_seconds"]:.1f} s, environment '
-          f'{timing["environment_seconds"]:.1f} s)')
-    print(f'outputs: {args.out}/ (trpo.npz, best.npz, metrics.csv, evaluations.csv, learning_curve.png, '
-          f'result.json)')
-    return result
+    _print_result(result, args.out)
+    return result.to_dict()
 
 
 if __name__ == '__main__':

@@ -1,5 +1,7 @@
 """The JACO grasp-and-stack tasks as dm_env benchmarks: `tasks.load('orient', seed=0)`."""
 
+from typing import Callable, NamedTuple, Type
+
 from tasks import grasp_and_stack
 from tasks import lift
 from tasks import orient
@@ -10,13 +12,22 @@ from tasks.shared import environment
 from tasks.shared import world as world_module
 from tasks.shared.concept import Outcome  # Re-exported: `tasks.Outcome`.  # pylint: disable=unused-import
 
-# name: (config class, concept definition class, start-state factory, observe the world state).
+
+
+class TaskEntry(NamedTuple):
+    """What builds one task: its config, its concept definition and where its episodes start."""
+    config_class: Type
+    definition_class: Type
+    start_state: Callable  # start_state(config) -> a composer initializer of the episode's start.
+    observe_world_state: bool = False  # Also observe the whole world state (the full task's selectors).
+
+
 _REGISTRY = {
-    'orient': (orient.OrientConfig, orient.OrientConcept, orient.start_state, False),
-    'lift': (lift.LiftConfig, lift.LiftConcept, lift.start_state, False),
-    'stack': (stack.StackConfig, stack.StackConcept, stack.start_state, False),
-    'grasp_and_stack': (grasp_and_stack.GraspAndStackConfig, grasp_and_stack.GraspAndStackConcept,
-                        grasp_and_stack.start_state, True),
+    'orient': TaskEntry(orient.OrientConfig, orient.OrientConcept, orient.start_state),
+    'lift': TaskEntry(lift.LiftConfig, lift.LiftConcept, lift.start_state),
+    'stack': TaskEntry(stack.StackConfig, stack.StackConcept, stack.start_state),
+    'grasp_and_stack': TaskEntry(grasp_and_stack.GraspAndStackConfig, grasp_and_stack.GraspAndStackConcept,
+                                 grasp_and_stack.start_state, observe_world_state=True),
 }
 TASKS = tuple(_REGISTRY)
 
@@ -25,21 +36,21 @@ def make_config(name: str, **overrides):
     """The frozen config of task `name` with `overrides` applied, rejecting unknown names and fields."""
     if name not in _REGISTRY:
         raise ValueError(f'unknown task {name!r}; valid tasks are {", ".join(TASKS)}')
-    return configs.with_overrides(_REGISTRY[name][0], overrides)
+    return configs.with_overrides(_REGISTRY[name].config_class, overrides)
 
 
 def make_definition(name: str, **overrides):
     """The concept definition of task `name`: what a concept network uses for that concept."""
     config = make_config(name, **overrides)
-    return _REGISTRY[name][1](config)
+    return _REGISTRY[name].definition_class(config)
 
 
 def make_task(name: str, **overrides) -> concept_task.ConceptTask:
     """The composer task `name`, built on a fresh world."""
     config = make_config(name, **overrides)
-    _, definition_class, start_state, observe_world_state = _REGISTRY[name]
-    return concept_task.ConceptTask(definition_class(config), world_module.World(),
-                                    start_state(config), observe_world_state=observe_world_state)
+    entry = _REGISTRY[name]
+    return concept_task.ConceptTask(entry.definition_class(config), world_module.World(),
+                                    entry.start_state(config), observe_world_state=entry.observe_world_state)
 
 
 def load(name: str, seed=None, **overrides) -> environment.FastEnvironment:

@@ -59,7 +59,24 @@ def generalized_advantage_estimation(r_t: Array, discount_t: Array, lambda_: flo
 
 def surrogate(policy_apply: Callable, params, obs: Array, actions: Array,
               advantages: Array, old_log_prob: Array, entropy_coeff: float) -> Array:
-    """Baselines' `optimgain`: mean(ratio * A) + entropy_coeff * mean entropy (maximized)."""
+    """Baselines' `optimgain`: mean(ratio * A) + entropy_coeff * mean entropy, to be maximized.
+
+    Schulman et al., "Trust Region Policy Optimization" (2015), the importance-sampled surrogate.
+
+    Args:
+      policy_apply: `policy_apply(params, obs) -> (mean, log_std)` of a diagonal Gaussian.
+      params: the policy parameters being evaluated.
+      obs: the states acted in, shape (T, O).
+      actions: the actions taken, (T, A).
+      advantages: their advantages, (T,).
+      old_log_prob: their log-probabilities under the policy that acted, (T,).
+      entropy_coeff: weight of the mean entropy bonus.
+
+    Returns:
+      The surrogate gain, a scalar.
+    """
+    chex.assert_rank([obs, actions, advantages, old_log_prob], [2, 2, 1, 1])
+    chex.assert_equal_shape_prefix([obs, actions, advantages, old_log_prob], 1)
     mean, log_std = policy_apply(params, obs)
     log_prob = trpo_networks.gaussian_log_prob(mean, log_std, actions)
     gain = jnp.mean(jnp.exp(log_prob - old_log_prob) * advantages)
@@ -68,7 +85,20 @@ def surrogate(policy_apply: Callable, params, obs: Array, actions: Array,
 
 def mean_kl(policy_apply: Callable, params, obs: Array, old_mean: Array,
             old_log_std: Array) -> Array:
-    """Mean over states of KL(pi_old || pi_params)."""
+    """Mean over states of KL(pi_old || pi_params), the trust region's measure.
+
+    Args:
+      policy_apply: `policy_apply(params, obs) -> (mean, log_std)` of a diagonal Gaussian.
+      params: the policy parameters being evaluated.
+      obs: the states, shape (T, O).
+      old_mean: the old policy's means at them, (T, A).
+      old_log_std: the old policy's log standard deviations, (A,) or (T, A).
+
+    Returns:
+      The mean KL divergence, a scalar.
+    """
+    chex.assert_rank([obs, old_mean], 2)
+    chex.assert_equal_shape_prefix([obs, old_mean], 1)
     mean, log_std = policy_apply(params, obs)
     return jnp.mean(trpo_networks.gaussian_kl(old_mean, old_log_std, mean, log_std))
 
@@ -81,6 +111,15 @@ def conjugate_gradient(matvec: Callable[[Array], Array], b: Array, num_iters: in
     Without the Agonizing Pain", 1994): at most `num_iters` iterations, stopping early
     once the squared residual drops below `residual_tol`. A `lax.while_loop`, so it
     compiles once.
+
+    Args:
+      matvec: `x -> A x` for a symmetric positive definite A of shape (N, N).
+      b: the right-hand side, (N,).
+      num_iters: the most iterations to run.
+      residual_tol: the squared residual norm at which to stop.
+
+    Returns:
+      The approximate solution x, (N,).
     """
     chex.assert_rank(b, 1)
 
@@ -110,7 +149,18 @@ def fisher_vector_product(kl_fn: Callable[[Array], Array], flat_params: Array,
     At the old parameters the Hessian of KL(pi_old || pi) is the Fisher information
     matrix, so F v is a Hessian-vector product: forward-mode jvp of reverse-mode grad,
     never forming F.
+
+    Args:
+      kl_fn: the mean KL as a function of the flat policy parameters.
+      flat_params: the parameters at which F is taken, (N,).
+      vector: v, (N,).
+      damping: added to F's diagonal, so that conjugate gradient stays well conditioned.
+
+    Returns:
+      (F + damping I) v, (N,).
     """
+    chex.assert_rank([flat_params, vector], 1)
+    chex.assert_equal_shape([flat_params, vector])
     _, hvp = jax.jvp(jax.grad(kl_fn), (flat_params,), (vector,))
     return hvp + damping * vector
 
@@ -122,9 +172,18 @@ def line_search_acceptance(surrogate_gain: Array, kl: Array, surrogate_before: A
     A candidate is accepted if its surrogate and KL are finite, KL <= kl_factor *
     max_kl, and the surrogate did not decrease; the first accepted one wins.
 
+    Args:
+      surrogate_gain: each candidate's surrogate, shape (K,).
+      kl: each candidate's mean KL from the old policy, (K,).
+      surrogate_before: the surrogate at the old parameters, a scalar.
+      max_kl: the trust region's size.
+      kl_factor: Baselines' slack on it (1.5).
+
     Returns:
       (index of the first accepted candidate, whether any was accepted).
     """
+    chex.assert_rank([surrogate_gain, kl, surrogate_before], [1, 1, 0])
+    chex.assert_equal_shape([surrogate_gain, kl])
     ok = (jnp.isfinite(surrogate_gain) & jnp.isfinite(kl) & (kl <= kl_factor * max_kl)
           & (surrogate_gain - surrogate_before >= 0))
     return jnp.argmax(ok), jnp.any(ok)

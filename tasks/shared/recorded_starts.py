@@ -13,6 +13,8 @@ import os
 import mujoco
 import numpy as np
 
+from tasks.shared import assets
+
 FORMAT = 'cnrl_suite.recorded_starts/1'
 _ARRAYS = ('qpos', 'qvel', 'act')
 
@@ -32,6 +34,7 @@ def to_arrays(physics_states, command: str = '', concept_weights=None) -> dict:
 
 def _load(path: str) -> dict:
     """The arrays of one recorded-starts file, checked for format, completeness and finiteness."""
+    path = assets.project_path(path)
     if not os.path.exists(path):
         raise FileNotFoundError(f'recorded starts {path!r} do not exist; write them with '
                                 '`python -m launch.handoffs --save-starts`')

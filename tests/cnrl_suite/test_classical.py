@@ -2,7 +2,8 @@
 
 import numpy as np
 
-from cnrl_suite import classical
+from cnrl_suite import kinematics
+from cnrl_suite import scripted
 from tasks.shared import constants
 from tasks.shared import initializers
 from tests.tasks import helpers
@@ -16,24 +17,24 @@ _STALLED_TARGET = np.array([0.00680253286002888, 0.10508662517507698, 0.12710648
 _STALLED_YAW = 1.0508235816162408
 
 
-def _pinch_at(kinematics, arm_qpos):
-    physics = kinematics.physics
-    physics.data.qpos[kinematics.world.indices['qpos'][:constants.NUM_ARM_JOINTS]] = arm_qpos
+def _pinch_at(solver, arm_qpos):
+    physics = solver.physics
+    physics.data.qpos[solver.world.indices['qpos'][:constants.NUM_ARM_JOINTS]] = arm_qpos
     physics.forward()
-    return kinematics.world.snapshot(physics).pinch_pos
+    return solver.world.snapshot(physics).pinch_pos
 
 
 def test_a_stalled_ik_solve_is_solved_again_from_home():
-    kinematics = classical.Kinematics()
+    solver = kinematics.Kinematics()
     world = helpers.synthetic_world(joint_pos=_STALLED_JOINTS)
     quat = initializers.pinch_down_quat(_STALLED_YAW)
-    kinematics.physics.data.qpos[kinematics.world.indices['qpos']] = _STALLED_JOINTS
-    _, converged, error = kinematics._poser.solve_with_error(  # pylint: disable=protected-access
-        kinematics.physics, _STALLED_TARGET, quat, _STALLED_JOINTS[:6])
+    solver.physics.data.qpos[solver.world.indices['qpos']] = _STALLED_JOINTS
+    _, converged, error = solver._poser.solve_with_error(  # pylint: disable=protected-access
+        solver.physics, _STALLED_TARGET, quat, _STALLED_JOINTS[:6])
     assert not converged and error > 0.05  # The stall this guards against.
-    arm_qpos = kinematics.solve(world, _STALLED_TARGET, _STALLED_YAW)
-    assert kinematics.retries == 1
-    np.testing.assert_allclose(_pinch_at(kinematics, arm_qpos), _STALLED_TARGET, atol=1e-4)
+    arm_qpos = solver.solve(world, _STALLED_TARGET, _STALLED_YAW)
+    assert solver.retries == 1
+    np.testing.assert_allclose(_pinch_at(solver, arm_qpos), _STALLED_TARGET, atol=1e-4)
 
 
 def _staging_2_world(joints, prism_shift):
@@ -48,10 +49,10 @@ def _staging_2_world(joints, prism_shift):
 
 def test_staging_2_aims_again_when_the_prism_has_shifted_in_the_grip():
     start = _staging_2_world(np.concatenate([constants.HOME_ARM_QPOS, np.zeros(3)]), np.zeros(3))
-    arrived = classical.shared_kinematics().solve(start, start.pinch_pos, classical.pinch_yaw(start))
+    arrived = kinematics.shared_kinematics().solve(start, start.pinch_pos, kinematics.pinch_yaw(start))
     joints = np.concatenate([arrived, np.zeros(3)])
     for shift, expect_motion in ((np.zeros(3), False), (np.array([0.03, 0.0, 0.0]), True)):
-        controller = classical.Staging2Controller()
+        controller = scripted.Staging2Controller()
         controller.reset(start)
         world = _staging_2_world(joints, shift)
         controller(world)  # Passes the coinciding waypoints.

@@ -8,7 +8,7 @@ import pytest
 from cnrl_suite import hierarchy
 from cnrl_suite import learned
 from cnrl_suite import library
-from launch import train_concept
+from cnrl_suite import evaluation
 import tasks
 from tasks import stack
 
@@ -18,9 +18,9 @@ def test_shipped_policy_solves_its_task(name):
     overrides = learned.trained_overrides(learned.WEIGHTS_DIR, name)
     definition = tasks.make_definition(name, **overrides)  # Its state options, as it was trained.
     policy = learned.load_trpo_policy(os.path.join(learned.WEIGHTS_DIR, f'{name}.npz'), definition)
-    rate, _, outcomes = train_concept.evaluate_policy(policy._actor, definition.name, seed=123,
-                                                      episodes=10, overrides=overrides)
-    assert rate >= 0.9, outcomes  # 100 of 100 each in assets/weights/<name>.json's evaluation.
+    result = evaluation.evaluate_concept(policy._actor, definition.name, episodes=10, seed=123,
+                                         overrides=overrides)
+    assert result.success_rate >= 0.9, result.outcomes  # 100 of 100 each in assets/weights/<name>.json's evaluation.
 
 
 def test_mixed_network_uses_shipped_weights_without_glue():

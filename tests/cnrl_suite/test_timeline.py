@@ -5,7 +5,8 @@ import collections
 import numpy as np
 import rerun.chunk
 
-from launch import record
+from cnrl_suite import library
+from cnrl_suite import timeline
 
 
 def _read(path):
@@ -25,7 +26,7 @@ def _read(path):
 
 def test_recording_matches_the_trace(tmp_path):
     path = str(tmp_path / 'episode.rrd')
-    loop, summaries = record.record('multilevel', 'scripted', seed=1, out=path)
+    loop, summaries = timeline.record_episodes(library.build('multilevel', 'scripted'), seed=1, out=path)
     assert summaries[0].success
     rows = _read(path)
     trace = loop.trace

@@ -9,8 +9,9 @@ import time
 
 import pytest
 
+from cnrl_suite import evaluation
 from cnrl_suite import hierarchy
-from launch import evaluate
+from cnrl_suite import library
 from tasks.shared.concept import Outcome
 
 _REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -68,9 +69,9 @@ def test_a_failure_is_put_on_the_concept_that_failed_before_one_the_time_limit_c
     cut = hierarchy.Termination(150, 'orient', Outcome.TIME_LIMIT, 30, episode_end=True)
     root = hierarchy.Termination(150, 'grasp_and_stack', Outcome.TIME_LIMIT, 150)
     selectors = {'grasp_and_stack'}
-    assert evaluate._failure_cause([own, cut, root], selectors) == 'stack: prism_too_far_from_cube'
-    assert evaluate._failure_cause([cut, root], selectors) == "orient: the episode's time_limit"
-    assert evaluate._failure_cause([root], selectors) == 'no control concept failed'
+    assert evaluation.failure_cause([own, cut, root], selectors) == 'stack: prism_too_far_from_cube'
+    assert evaluation.failure_cause([cut, root], selectors) == "orient: the episode's time_limit"
+    assert evaluation.failure_cause([root], selectors) == 'no control concept failed'
 
 
 def test_record_refuses_a_negative_episode(tmp_path):
@@ -102,9 +103,9 @@ def test_handoffs_compares_network_and_task_starts(tmp_path):
 
 
 def test_handoffs_names_what_is_not_a_control_concept():
-    from launch import handoffs  # pylint: disable=g-import-not-at-top
-    with pytest.raises(ValueError, match="'grasp' is not a control concept of the multilevel network"):
-        handoffs.network_starts('grasp', 'multilevel', 'scripted', episodes=1, seed=0)
+    from cnrl_suite import handoffs  # pylint: disable=g-import-not-at-top
+    with pytest.raises(ValueError, match="'grasp' is not a control concept of the network"):
+        handoffs.network_starts('grasp', library.build('multilevel', 'scripted'), episodes=1, seed=0)
 
 
 def test_handoffs_rejects_unknown_config_fields():

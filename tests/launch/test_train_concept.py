@@ -71,7 +71,7 @@ def test_train_concept_rejects_unknown_config_fields(tmp_path):
     assert result.returncode != 0 and "unknown TRPOConfig fields ['max_kll']" in result.stderr
     result = _run('--concept', 'lift', '--steps', '10', '--out', str(tmp_path), '--replay-failed-starts',
                   '1.0', check=False)
-    assert result.returncode != 0 and '--replay-failed-starts must be in [0, 1), got 1.0' in result.stderr
+    assert result.returncode != 0 and '`replay_failed_starts` must be in [0, 1), got 1.0' in result.stderr
 
 
 def test_corrupt_checkpoint_is_a_clear_error(tmp_path):
@@ -81,8 +81,8 @@ def test_corrupt_checkpoint_is_a_clear_error(tmp_path):
     (out / 'trpo.npz').write_bytes(b'not a checkpoint')
     result = _run('--concept', 'stack', '--steps', '2048', '--out', str(out), '--workers', '0',
                   '--no-progress', check=False)
-    assert result.returncode != 0
-    assert 'trpo.npz' in result.stderr and 'CheckpointError' in result.stderr
+    assert result.returncode == 2 and 'Traceback' not in result.stderr  # A clear error, not a crash.
+    assert 'trpo.npz' in result.stderr
 
 
 def test_evaluate_concept_reports_the_shipped_stack(tmp_path):
@@ -137,10 +137,10 @@ def test_init_from_another_concept_is_refused(tmp_path):
 
 
 def test_progress_with_tuple_overrides_resumes(tmp_path):
-    from launch import common  # pylint: disable=g-import-not-at-top
+    from cnrl_suite.training import runs  # pylint: disable=g-import-not-at-top
     settings = dict(concept='stack', seed=0, overrides={'recorded_starts': ('a.npz', 'b.npz')})
-    checkpoint = tmp_path / 'trpo.npz'
-    checkpoint.write_bytes(b'')
-    common.write_json_atomically(str(tmp_path / 'progress.json'), dict(settings=settings))
-    stored = common.load_progress(str(tmp_path / 'progress.json'), settings, str(checkpoint))
+    (tmp_path / 'trpo.npz').write_bytes(b'')
+    run = runs.ResumableRun(str(tmp_path), settings, 'trpo.npz')
+    runs.write_json_atomically(run.progress_path, dict(settings=settings))
+    stored = run.load()
     assert stored['settings']['overrides']['recorded_starts'] == ['a.npz', 'b.npz']

@@ -122,3 +122,11 @@ def test_corrupt_weight_digests_are_refused(tmp_path):
     np.savez(path, **arrays)
     with pytest.raises(ValueError, match='hold corrupt concept_weights'):
         recorded_starts.RecordedStarts(str(path))
+
+
+def test_shipped_relative_paths_load_from_any_folder(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # Shipped provenance names 'assets/starts/...' from the project's folder.
+    starts = recorded_starts.RecordedStarts('assets/starts/stack_handoffs.npz')
+    assert len(starts) > 0
+    with pytest.raises(FileNotFoundError, match="recorded starts 'assets/starts/none.npz' do not exist"):
+        recorded_starts.RecordedStarts('assets/starts/none.npz')

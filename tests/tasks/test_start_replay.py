@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from launch import train_concept
+from cnrl_suite.training import concept as concept_training
 import tasks
 from tasks import lift
 from tasks.shared import start_replay
@@ -53,9 +53,9 @@ def test_a_failed_start_is_replayed_exactly_and_then_leaves_the_buffer():
 
 
 def test_training_environment_replays_only_when_asked():
-    plain = train_concept.training_environment('lift', {}, 0.0, seed=0)
+    plain = concept_training.training_environment('lift', {}, 0.0, seed=0)
     assert plain.task.start_replay is None
-    env = train_concept.training_environment('lift', {}, 0.99, seed=0)
+    env = concept_training.training_environment('lift', {}, 0.99, seed=0)
     assert env.task.start_replay.share == 0.99
     timestep = env.reset()
     failed_start = env.physics.data.qpos.copy()

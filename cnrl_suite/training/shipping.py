@@ -1,0 +1,79 @@
+"""Shipping a trained concept: its checkpoint into a weights folder, with the provenance beside it.
+
+Concept networks read the provenance's task overrides back (`cnrl_suite.learned.trained_overrides`), so
+a shipped concept runs with the terminals it was trained in.
+"""
+
+import os
+import shutil
+import subprocess
+
+from cnrl_suite import evaluation
+from cnrl_suite.training import runs
+from tasks.shared import recorded_starts
+
+
+def _commit():
+    try:
+        return subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], capture_output=True, text=True,
+                              check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return None
+
+
+def _evaluation_command(concept, weights, episodes, seed, overrides) -> str:
+    words = ['python -m launch.evaluate_concept', '--concept', concept, '--checkpoint', os.path.relpath(weights),
+             '--episodes', str(episodes), '--seed', str(seed)]
+    for key, value in overrides.items():
+        words += ['--set', f'{key}={value!r}']
+    return ' '.join(words)
+
+
+def ship_concept(run_dir: str, dest: str, checkpoint: str = 'last', episodes: int = 100, seed: int = 0) -> dict:
+    """Copies `run_dir`'s checkpoint (`'last'`: `trpo.npz`, `'best'`: `best.npz`) to `dest/<concept>.npz`,
+    evaluates it in the concept's task with the overrides it was trained with, and writes
+    `dest/<concept>.json`: the training commands, seed, overrides, samples, wall time, the samples at
+    which training evaluations first reached 95% and 100%, and this evaluation. Returns that provenance.
+
+    A fine-tuned run also carries the provenance of the checkpoint it started from (the `.json` beside
+    it), and a run on recorded starts the command that recorded them.
+    """
+    progress_path = os.path.join(run_dir, runs.PROGRESS_FILE)
+    if not os.path.exists(progress_path):
+        raise ValueError(f'{run_dir} holds no train_concept run (no {runs.PROGRESS_FILE})')
+    if checkpoint not in ('last', 'best'):
+        raise ValueError(f"`checkpoint` must be 'last' or 'best', got {checkpoint!r}")
+    progress = runs.read_json(progress_path)
+    settings = progress['settings']
+    concept, overrides = settings['concept'], settings.get('overrides', {})
+    source = os.path.join(run_dir, 'trpo.npz' if checkpoint == 'last' else 'best.npz')
+    os.makedirs(dest, exist_ok=True)
+    weights = os.path.join(dest, f'{concept}.npz')
+    shutil.copyfile(source, weights + '.tmp')
+    os.replace(weights + '.tmp', weights)
+    measured = evaluation.evaluate_concept_checkpoint(concept, os.path.relpath(weights), episodes, seed,
+                                                      overrides)
+    provenance = dict(
+        concept=concept,
+        weights=f'{concept}.npz (agents.trpo checkpoint: policy, value function, observation normalizer)',
+        commands=progress.get('commands', []), seed=settings['seed'], overrides=overrides,
+        trpo_overrides=settings.get('trpo_overrides', {}),
+        checkpoint=f'{checkpoint} ({os.path.basename(source)} of {run_dir})',
+        trained_env_steps=measured.trained_steps, wall_seconds=round(progress['wall_seconds']),
+        machine='2 CPU cores, no GPU', code_commit=_commit(),
+        first_training_evaluation_at_95_percent=runs.first_evaluation_reaching(progress['evaluations'], 0.95),
+        first_training_evaluation_at_100_percent=runs.first_evaluation_reaching(progress['evaluations'], 1.0),
+        training_evaluation_episodes=progress.get('eval_episodes'),
+        evaluation=dict(command=_evaluation_command(concept, weights, episodes, seed, overrides),
+                        episodes=episodes, seed=seed, success_rate=measured.success_rate,
+                        outcomes=measured.outcomes, mean_return=round(measured.mean_return, 3)))
+    if settings.get('init_from'):
+        base_json = os.path.splitext(settings['init_from'])[0] + '.json'
+        provenance['init_from'] = settings['init_from']
+        provenance['init_from_provenance'] = runs.read_json(base_json) if os.path.exists(base_json) else None
+    if overrides.get('recorded_starts'):
+        recorded = recorded_starts.RecordedStarts(overrides['recorded_starts'])
+        provenance['recorded_starts_commands'] = recorded.commands
+        provenance['recorded_starts_concept_weights'] = recorded.concept_weights
+    runs.write_json_atomically(os.path.join(dest, f'{concept}.json'), provenance)
+    return provenance
