@@ -26,6 +26,7 @@ from cnrl_suite import evaluation
 from cnrl_suite import learned
 from cnrl_suite import library
 from cnrl_suite import rendering
+from cnrl_suite import seeding
 from cnrl_suite import timeline
 from cnrl_suite import training
 from launch import common
@@ -76,20 +77,23 @@ def main(argv=None):
     args = parser.parse_args(argv)
     concepts, out = args.concepts or _default_concepts(), args.out
     grasp, root = _train_selectors(args, concepts, out)
-    print(f'3/6 evaluating the trained network on {EVALUATION_EPISODES} episodes')
+    evaluation_seed = seeding.derive(args.seed, 'evaluation')  # Streams no training episode draws from.
+    recording_seed = seeding.derive(args.seed, 'recording')
+    print(f'3/6 evaluating the trained network on {EVALUATION_EPISODES} episodes (`launch.evaluate --seed '
+          f'{evaluation_seed}` with these checkpoints repeats it)')
     checkpoints = {library.ROOT: root.checkpoint, library.GRASP: grasp.checkpoint}
     policies = learned.dqn_selector_policies(checkpoints, 'multilevel', concepts)
     network = library.build('multilevel', concepts, invalid_child='mask', **policies)
-    measured = evaluation.evaluate_network(network, EVALUATION_EPISODES, args.seed + 1)
+    measured = evaluation.evaluate_network(network, EVALUATION_EPISODES, evaluation_seed)
     print(measured.report())
     evaluation_json = os.path.join(out, 'evaluation.json')
     common.write_json(evaluation_json, dict(network='multilevel', concepts=concepts, invalid_child='mask',
                                             regions='deployment', **measured.to_dict(),
                                             **evaluation.policy_summary('multilevel', concepts, checkpoints)))
-    print('4/6 recording one episode')
+    print(f'4/6 recording one episode (seed {recording_seed})')
     recording = os.path.join(out, 'episode.rrd')
-    timeline.record_episodes(library.build('multilevel', concepts, **policies), args.seed + 2, recording,
-                             recording_name=f'multilevel-{concepts}-seed{args.seed + 2}')
+    timeline.record_episodes(library.build('multilevel', concepts, **policies), recording_seed, recording,
+                             recording_name=f'multilevel-{concepts}-seed{recording_seed}')
     print('5/6 benchmarking the environments')
     bench_json = os.path.join(out, 'bench_env.json')
     figures = benchmark.benchmark_tasks(steps=args.bench_steps)

@@ -25,6 +25,7 @@ from agents.trpo import agent as trpo_agent
 from agents.trpo import config as trpo_config
 from cnrl_suite import evaluation
 from cnrl_suite import learned
+from cnrl_suite import seeding
 from cnrl_suite.training import runs
 import tasks
 from tasks.shared import start_replay
@@ -32,7 +33,6 @@ from tasks.shared import start_replay
 # The network's control concepts, and the full task: the monolithic baseline.
 TRAINABLE = learned.CONTROL_CONCEPTS + ('grasp_and_stack',)
 SUCCESS_TARGET = 0.95
-_EVAL_SEED_OFFSET = 100_000
 
 
 @dataclasses.dataclass(frozen=True)
@@ -161,7 +161,7 @@ class _ConceptRun:
         agent, config, progress = self.agent, self.config, self.progress
         result = evaluation.evaluate_concept(
             agent.actor(deterministic=True), config.concept, config.eval_episodes,
-            self.seed + _EVAL_SEED_OFFSET + agent.num_updates, dict(config.task_overrides))
+            seeding.derive(self.seed, 'evaluation', agent.num_updates), dict(config.task_overrides))
         progress['evaluations'].append(dict(updates=agent.num_updates, env_steps=agent.num_steps,
                                             success_rate=result.success_rate,
                                             mean_return=result.mean_return, outcomes=str(result.outcomes)))

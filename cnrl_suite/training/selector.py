@@ -29,6 +29,7 @@ from cnrl_suite import evaluation
 from cnrl_suite import hierarchy
 from cnrl_suite import learned
 from cnrl_suite import library
+from cnrl_suite import seeding
 from cnrl_suite.training import runs
 import tasks
 
@@ -38,7 +39,6 @@ SUCCESS_TARGET = 0.95
 # Choice: a choice outside the child's region costs 10% of the selector's best step reward. With the
 # paper's 0 the wasted step costs only 1 - gamma of the choice's value (docs/experiments.md).
 INVALID_CHOICE_PENALTY = 0.1
-_EVAL_SEED_OFFSET = 10_000  # Evaluation episodes draw their starts from a separate seed.
 _MODES = ('mask', 'noop')
 
 
@@ -148,11 +148,12 @@ class _SelectorRun:
         network = library.build(config.network, config.concepts,
                                  invalid_child={config.selector: config.invalid_child},
                                  regions=config.regions, **self.frozen)
-        self.loop = hierarchy.HierarchicalLoop(network, tasks.load('grasp_and_stack', seed=seed),
+        environment = tasks.load('grasp_and_stack', seed=seeding.derive(seed, 'environment'))
+        self.loop = hierarchy.HierarchicalLoop(network, environment,
                                                keep_trace=False,
                                                invalid_choice_penalty=config.invalid_choice_penalty)
         self.environment = hierarchy.SelectorEnvironment(self.loop, config.selector)
-        self.agent = dqn_agent.DQN(self.environment, dqn, seed=seed)
+        self.agent = dqn_agent.DQN(self.environment, dqn, seed=seeding.derive(seed, 'agent'))
         self.policy = learned.DQNSelectorPolicy(self.agent)
         self.progress = dict(settings=self.run.settings, episodes=0, env_steps=0, decisions=0,
                              eval_env_steps=0, evaluations=[], agent_seconds=0.0, wall_seconds=0.0)
@@ -177,7 +178,7 @@ class _SelectorRun:
         network = library.build(config.network, config.concepts, invalid_child=config.eval_invalid_child,
                                 regions=config.regions, **policies)
         result = evaluation.evaluate_network(network, config.eval_episodes,
-                                             self.seed + _EVAL_SEED_OFFSET + progress['episodes'])
+                                             seeding.derive(self.seed, 'evaluation', progress['episodes']))
         rate = result.activation_success_rate(config.selector)
         progress['eval_env_steps'] += result.env_steps
         progress['evaluations'].append(dict(
