@@ -57,12 +57,14 @@ def _train_selectors(args, concepts, out):
                                            max_env_steps=args.max_env_steps)
     print(f'1/6 training the Grasp selector over {concepts} Orient and Lift (until 95% success, at most '
           f'{args.max_env_steps} transitions)')
-    grasp = training.train_selector(dataclasses.replace(base, selector=library.GRASP, stop_at_target=True),
-                                    GRASP_DQN, os.path.join(out, 'grasp_selector'), args.seed)
+    grasp_config = dataclasses.replace(base, selector=library.GRASP, stop_at_target=True)
+    grasp = training.train_selector(grasp_config, GRASP_DQN, os.path.join(out, 'grasp_selector'), args.seed,
+                                    progress_bar=True)
     _describe('Grasp', grasp)
     print(f'2/6 training the root selector over it ({args.max_env_steps} transitions)')
-    root = training.train_selector(dataclasses.replace(base, grasp_checkpoint=grasp.checkpoint), ROOT_DQN,
-                                   os.path.join(out, 'selector'), args.seed)
+    root_config = dataclasses.replace(base, grasp_checkpoint=grasp.checkpoint)
+    root = training.train_selector(root_config, ROOT_DQN, os.path.join(out, 'selector'), args.seed,
+                                   progress_bar=True)
     _describe('root', root)
     return grasp, root
 
