@@ -5,6 +5,15 @@ running normalization) live at this level; each algorithm is a subpackage split 
 concern per file (config, networks, losses, learning, actor, ...).
 """
 
+import warnings
+
+# rlax imports distrax, whose TensorFlow Probability backend reads an attribute JAX has deprecated: the
+# warning is printed at import and says nothing of our calls.
+warnings.filterwarnings('ignore', message='jax.core.pytype_aval_mappings is deprecated',
+                        category=DeprecationWarning)
+
+# pylint: disable=g-import-not-at-top,wrong-import-position
+
 from agents.core import Actor, EnvironmentSpec, Learner, Saveable, VariableSource
 from agents.core import make_environment_spec
 from agents.checkpointing import CheckpointError

@@ -11,6 +11,7 @@ report medians, because a shared machine is noisy: only the ratios measured side
 mean much.
 """
 
+import logging
 import os
 import statistics
 import time
@@ -63,9 +64,39 @@ def _raw_ceiling(env, trajectory):
     return num_steps / (time.perf_counter() - start)
 
 
+class _ResetRetries(logging.Filter):
+    """Counts, and keeps off the console, composer's log line for a start that failed and was drawn again
+    (dm_control's stack task draws starts its IK does not always reach: a retry, not an error of ours),
+    and the IK's own warning before it."""
+
+    def __init__(self):
+        super().__init__()
+        self.count = 0
+
+    def filter(self, record) -> bool:
+        message = record.getMessage()
+        if message.startswith('Error during episode reset'):
+            self.count += 1
+            return False
+        return not message.startswith('Failed to converge')
+
+
 def _load_dm_control_stack():
     from dm_control import manipulation  # Imported here: it builds its task registry on import.
     return manipulation.load('stack_2_bricks_features', seed=0)
+
+
+def _measure_round(envs, samples, reference, reference_rates, steps, random_state) -> None:
+    """One round: each task's environment and its raw ceiling, then the dm_control reference."""
+    for name, env in envs.items():
+        rate, resets, reset_seconds, trajectory = _random_action_loop(env, steps, random_state,
+                                                                      record=True)
+        samples[name]['env'].append(rate)
+        samples[name]['raw'].append(_raw_ceiling(env, trajectory))
+        samples[name]['reset_ms'].append(1e3 * reset_seconds / resets)
+        samples[name]['episode_steps'].append(steps / resets)
+    if reference is not None:
+        reference_rates.append(_random_action_loop(reference, steps // 3, random_state)[0])
 
 
 def benchmark_tasks(names=tasks.TASKS, steps: int = 3000, rounds: int = 3,
@@ -81,17 +112,14 @@ def benchmark_tasks(names=tasks.TASKS, steps: int = 3000, rounds: int = 3,
     envs = {name: tasks.load(name, seed=0) for name in names}
     reference = _load_dm_control_stack() if dm_control_reference else None
     samples = {name: {'env': [], 'raw': [], 'reset_ms': [], 'episode_steps': []} for name in names}
-    reference_rates = []
-    for _ in range(rounds):
-        for name, env in envs.items():
-            rate, resets, reset_seconds, trajectory = _random_action_loop(env, steps, random_state,
-                                                                          record=True)
-            samples[name]['env'].append(rate)
-            samples[name]['raw'].append(_raw_ceiling(env, trajectory))
-            samples[name]['reset_ms'].append(1e3 * reset_seconds / resets)
-            samples[name]['episode_steps'].append(steps / resets)
-        if reference is not None:
-            reference_rates.append(_random_action_loop(reference, steps // 3, random_state)[0])
+    reference_rates, retries = [], _ResetRetries()
+    absl_logger = logging.getLogger('absl')
+    absl_logger.addFilter(retries)
+    try:
+        for _ in range(rounds):
+            _measure_round(envs, samples, reference, reference_rates, steps, random_state)
+    finally:
+        absl_logger.removeFilter(retries)
     reference_rate = statistics.median(reference_rates) if reference_rates else None
     results = {}
     for name in names:
@@ -104,6 +132,7 @@ def benchmark_tasks(names=tasks.TASKS, steps: int = 3000, rounds: int = 3,
             row['ratio_to_dm_control_stack'] = row['steps_per_second'] / reference_rate
         results[name] = row
     return {'tasks': results, 'dm_control_stack_steps_per_second': reference_rate,
+            'dm_control_stack_reset_retries': retries.count,
             'cpu_count': os.cpu_count(), 'rounds': rounds, 'steps': steps}
 
 
@@ -119,7 +148,8 @@ def format_table(benchmark: dict) -> str:
                      f'{versus:>14}')
     if reference_rate:
         lines.append(f'dm_control stack_2_bricks_features: {reference_rate:.0f} steps/s (random actions, '
-                     'resets included)')
+                     f'resets included; its start drawn again {benchmark["dm_control_stack_reset_retries"]} '
+                     'times where its IK missed)')
     lines.append(f'cpu: {benchmark["cpu_count"]} cores; {benchmark["rounds"]} rounds of {benchmark["steps"]} '
                  'steps, medians')
     return '\n'.join(lines)

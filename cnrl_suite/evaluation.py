@@ -14,12 +14,11 @@ import time
 from typing import Any, Dict, List, Optional
 
 import numpy as np
-import tqdm
-
 from cnrl_suite import hierarchy
 from cnrl_suite import kinematics
 from cnrl_suite import learned
 from cnrl_suite import library
+from cnrl_suite import progress as progress_bars
 import tasks
 from tasks.shared.concept import Outcome
 
@@ -145,7 +144,7 @@ def evaluate_network(network, episodes: int, seed: int, progress: bool = False,
     solver = kinematics.shared_kinematics()
     solves_before = solver.solves
     start = time.perf_counter()
-    for index in tqdm.trange(episodes, desc=description, disable=not progress):
+    for index in progress_bars.bar(range(episodes), desc=description, disable=not progress):
         summary = loop.run_episode()
         terminations = loop.last_terminations  # run_episode is one advance: the whole episode's ends.
         successes += summary.success

@@ -1,14 +1,12 @@
 """Rendered frames of the tasks, offscreen.
 
-Rendering needs no display: MUJOCO_GL=egl (Mesa's software EGL) or osmesa. It is set to egl unless the
-environment says otherwise, before MuJoCo picks its backend.
+Rendering needs no display: on headless Linux `tasks` sets MUJOCO_GL=egl (Mesa's software EGL) unless
+the environment says otherwise.
 """
 
 import os
 
-os.environ.setdefault('MUJOCO_GL', 'egl')
-
-import matplotlib  # pylint: disable=g-import-not-at-top
+import matplotlib
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # pylint: disable=g-import-not-at-top
 

@@ -6,10 +6,6 @@ Rendering needs no display: MUJOCO_GL=egl (Mesa's software EGL) or osmesa. It is
 the environment says otherwise.
 """
 
-import os
-
-os.environ.setdefault('MUJOCO_GL', 'egl')  # Before MuJoCo is imported: rendering needs no display.
-
 import argparse
 
 from cnrl_suite import rendering

@@ -1,5 +1,17 @@
 """The JACO grasp-and-stack tasks as dm_env benchmarks: `tasks.load('orient', seed=0)`."""
 
+import os
+import sys
+
+# Headless Linux renders with EGL (Mesa's software EGL where there is no GPU) unless MUJOCO_GL says
+# otherwise; set before MuJoCo and dm_control are imported, which pick their backend then (GLFW, their
+# default, warns and fails without a display).
+if (sys.platform.startswith('linux') and 'MUJOCO_GL' not in os.environ
+        and not os.environ.get('DISPLAY') and not os.environ.get('WAYLAND_DISPLAY')):
+    os.environ['MUJOCO_GL'] = 'egl'
+
+# pylint: disable=g-import-not-at-top,wrong-import-position
+
 from typing import Callable, NamedTuple, Type
 
 from tasks import grasp_and_stack

@@ -86,6 +86,6 @@ class DQNLearner:
         updates, opt_state = self._optimizer.update(grads, state.opt_state, state.params)
         params = optax.apply_updates(state.params, updates)
         metrics = {'loss': loss, 'mean_abs_td_error': jnp.mean(jnp.abs(td)),
-                   'grad_norm': optax.global_norm(grads)}
+                   'grad_norm': optax.tree.norm(grads)}
         return TrainingState(params, state.target_params, opt_state,
                              state.num_sgd_steps + 1), metrics

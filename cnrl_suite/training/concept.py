@@ -19,12 +19,11 @@ import math
 import time
 from typing import Any, Dict, List, Mapping, Optional
 
-import tqdm
-
 from agents.trpo import agent as trpo_agent
 from agents.trpo import config as trpo_config
 from cnrl_suite import evaluation
 from cnrl_suite import learned
+from cnrl_suite import progress as progress_bars
 from cnrl_suite import seeding
 from cnrl_suite.training import runs
 import tasks
@@ -175,8 +174,8 @@ class _ConceptRun:
 
     def train(self, progress_bar: bool) -> None:
         agent, config, progress = self.agent, self.config, self.progress
-        bar = tqdm.tqdm(total=config.steps, initial=min(agent.num_steps, config.steps), unit='step',
-                        desc=f'TRPO {config.concept}', disable=not progress_bar)
+        bar = progress_bars.bar(total=config.steps, initial=min(agent.num_steps, config.steps), unit='step',
+                                desc=f'TRPO {config.concept}', disable=not progress_bar)
         while agent.num_steps < config.steps:
             metrics = agent.update()
             bar.n = min(agent.num_steps, config.steps)

@@ -20,14 +20,13 @@ import os
 import time
 from typing import Any, Dict, List, Optional
 
-import tqdm
-
 from agents import environment_loop
 from agents.dqn import agent as dqn_agent
 from agents.dqn import config as dqn_config
 from cnrl_suite import evaluation
 from cnrl_suite import hierarchy
 from cnrl_suite import learned
+from cnrl_suite import progress as progress_bars
 from cnrl_suite import library
 from cnrl_suite import seeding
 from cnrl_suite.training import runs
@@ -193,9 +192,9 @@ class _SelectorRun:
         the cadence and once more at the end."""
         config, progress, agent = self.config, self.progress, self.agent
         loop = environment_loop.EnvironmentLoop(self.environment, agent)
-        bar = tqdm.tqdm(total=config.max_env_steps, initial=min(progress['env_steps'], config.max_env_steps),
-                        unit='step', desc=f'{config.network} {config.selector} selector',
-                        disable=not progress_bar)
+        bar = progress_bars.bar(total=config.max_env_steps,
+                                initial=min(progress['env_steps'], config.max_env_steps), unit='step',
+                                desc=f'{config.network} {config.selector} selector', disable=not progress_bar)
         start, agent_before = time.perf_counter(), sum(agent.timing.values())
         reached = any(e['success_rate'] >= SUCCESS_TARGET for e in progress['evaluations'])
         while progress['env_steps'] < config.max_env_steps and not (config.stop_at_target and reached):

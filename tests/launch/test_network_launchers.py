@@ -232,9 +232,10 @@ def test_main_job_trains_both_selectors_and_says_where_its_outputs_are(tmp_path)
     assert root['grasp_checkpoint'] == str(out / 'grasp_selector' / 'dqn.npz')
     evaluation = json.loads((out / 'evaluation.json').read_text())
     assert evaluation['episodes'] == 100 and evaluation['grasp_policy'].endswith('dqn.npz')
-    for name in ('episode.rrd', 'bench_env.json', 'selector/learning_curve.png'):
+    for name in ('episode.rrd', 'episode.mp4', 'bench_env.json', 'selector/learning_curve.png'):
         assert (out / name).exists(), name
         assert str(out / name) in result.stdout, name
+    assert 'ERROR' not in result.stderr and 'Warning' not in result.stderr, result.stderr
 
 
 def test_handoffs_names_a_missing_selector_checkpoint(tmp_path):

@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import matplotlib.image
+import numpy as np
 
 _REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -29,6 +30,19 @@ def test_bench_env_reports_ratios(tmp_path):
             assert row[key] > 0, key
         assert row['mean_episode_steps'] > 0
     assert figures['dm_control_stack_steps_per_second'] > 0
+    # dm_control's stack task redraws starts its IK missed: counted, not logged as errors.
+    assert figures['dm_control_stack_reset_retries'] >= 0
+    assert 'ERROR' not in result.stderr and 'Failed to converge' not in result.stderr
+    assert f"drawn again {figures['dm_control_stack_reset_retries']} times" in result.stdout
+
+
+def test_a_launcher_prints_no_display_or_deprecation_warnings(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k not in ('MUJOCO_GL', 'DISPLAY')}  # A bare headless shell.
+    result = subprocess.run([sys.executable, '-m', 'launch.evaluate', '--concepts', 'learned', '--episodes', '1',
+                             '--no-progress'], cwd=_REPO, env=env, check=True, capture_output=True, text=True,
+                            timeout=600)
+    assert 'GLFWError' not in result.stderr and 'DISPLAY' not in result.stderr
+    assert 'DeprecationWarning' not in result.stderr, result.stderr
 
 
 def test_bench_env_rejects_unknown_tasks():
@@ -46,3 +60,23 @@ def test_render_frames_writes_images(tmp_path):
     image = matplotlib.image.imread(tmp_path / 'stack_front.png')
     assert image.shape[:2] == (480, 640)
     assert image[..., :3].std() > 0.05  # A scene, not a blank frame.
+
+
+def test_render_episode_writes_an_annotated_video(tmp_path):
+    out = tmp_path / 'episode.gif'
+    result = _run('launch.render_episode', '--concepts', 'scripted', '--seed', '1', '--out', str(out),
+                  '--every', '5', '--size', '160x120')
+    assert f'video: {out}' in result.stdout and 'episode 0: success' in result.stdout
+    from PIL import Image  # pylint: disable=g-import-not-at-top
+    with Image.open(out) as video:
+        steps = int(result.stdout.split(' in ')[1].split()[0])
+        assert video.size == (160, 120) and video.n_frames == -(-steps // 5)  # Steps 1, 6, 11, ...
+        frame = np.asarray(video.convert('RGB'))
+    assert (frame[6, 3] == 0).all() and frame[..., :3].std() > 10  # The label's black box, on a scene.
+
+
+def test_render_episode_refuses_other_files(tmp_path):
+    result = subprocess.run([sys.executable, '-m', 'launch.render_episode', '--concepts', 'scripted',
+                             '--out', str(tmp_path / 'x.avi')], cwd=_REPO, capture_output=True, text=True,
+                            timeout=600)
+    assert result.returncode == 2 and "--out must be an .mp4 or a .gif file, got" in result.stderr
