@@ -29,7 +29,7 @@ class Kinematics:
         self.physics = mjcf.Physics.from_mjcf_model(self.world.arena.mjcf_model)
         self.world.bind(self.physics)
         self._poser = initializers.ArmPoser(self.world)
-        self.solves = 0  # How many IK solves this process has done (the README reports per episode).
+        self.solves = 0  # How many IK solves this process has done (evaluations report it per episode).
         self.retries = 0  # How many of them stalled and were solved again from the home pose.
 
     def solve(self, world, pinch_pos, yaw=None, num_joints=None, start=None) -> np.ndarray:

@@ -34,7 +34,7 @@ from launch import common
 # learning, exploration decayed over 10,000) would still be exploring: scaled to that budget.
 GRASP_DQN = dataclasses.replace(dqn_config.DQNConfig(), learning_starts=100, epsilon_decay_steps=500,
                                 target_update_period=100)
-# The root: the same, and 4 gradient steps per decision (README, "Results").
+# The root: the same, and 4 gradient steps per decision (docs/results.md).
 ROOT_DQN = dataclasses.replace(GRASP_DQN, gradient_steps=4)
 EVALUATION_EPISODES = 100
 

@@ -32,7 +32,7 @@ with DQN's paper settings (1,000 decisions before learning, exploration decayed 
 still explore at epsilon 0.59 or more at the end: `--dqn learning_starts=100 --dqn
 epsilon_decay_steps=500 --dqn target_update_period=100` scales them to that budget. The root makes a
 few thousand; with those flags and `--dqn gradient_steps=4` (four gradient steps per decision) it
-reached 95% at its first or second evaluation in 10 seeds of 10, 7 at the first (README). `--dqn
+reached 95% at its first or second evaluation in 10 seeds of 10, 7 at the first (docs/results.md). `--dqn
 FIELD=VALUE` is part of the run's settings.
 """
 

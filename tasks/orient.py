@@ -34,7 +34,7 @@ class OrientConfig:
     distance_tolerance: float = 0.01  # eps_d, in metres. Choice.
     angle_tolerance: float = 10.0  # eps_theta, in degrees. Choice.
     # Guiding terminals (Appendix B's "too far from the prism", made tight, and two of ours): with the three
-    # TRPO reached 95% in 0.36-0.54 M samples where the paper's took 2.3-2.5 M (README). The paper's
+    # TRPO reached 95% in 0.36-0.54 M samples where the paper's took 2.3-2.5 M (docs/results.md). The paper's
     # terminals: d_max=0.2, turn_away_margin=None, misaligned_height=None.
     # Distance of the pinch point from the goal beyond which the episode ends, in metres: starts are at
     # most 10.5 cm away, so the hand may not back off more than a few centimetres. Choice (0.2 before).

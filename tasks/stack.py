@@ -54,7 +54,7 @@ class StackConfig:
     # prism's centre 0.7-2 cm below the pinch point, turned up to 28 degrees about the finger line, 45
     # at the extremes). `python -m launch.handoffs --concept stack` compares these starts with the
     # network's hand-offs; starts widened to cover all of those (yaw +-45 degrees, tilt 5, joint speed
-    # 0.4, drop 1.6 cm, pivot 40) trained more slowly and did not help the network (README).
+    # 0.4, drop 1.6 cm, pivot 40) trained more slowly and did not help the network (docs/experiments.md).
     num_grasps: int = 4  # Grasps formed at the first reset, pinch points spread over grasp_heights.
     grasp_heights: tuple = (0.0, 0.015)  # Pinch point above the prism's centre when closing, metres.
     grasp_slide_range: float = 0.006  # Prism slid along its long axis in the grip, +-metres.
@@ -69,7 +69,7 @@ class StackConfig:
     # cube's nearest face, in degrees / 90, as Orient's and Lift's options of this name do; otherwise
     # the policy must work out from the prism's and cube's quaternions which way to turn the wrist. With
     # it Stack reached 95% sooner (307,200-332,800 samples against 384,000-563,200, 3 seeds) but did no
-    # better in the network (README, "What Stack does when it fails").
+    # better in the network (docs/results.md, "What Stack does when it fails").
     signed_finger_line: bool = False
 
     def __post_init__(self):

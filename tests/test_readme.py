@@ -28,3 +28,19 @@ def test_the_python_example_is_short_and_runs(tmp_path):
     assert int(env_steps) >= 600 and 0.0 <= float(rate) <= 1.0
     assert re.match(r'\d+/20 succeeded', printed[1]), printed[1]
     assert (tmp_path / 'runs' / 'readme-root' / 'dqn.npz').exists()
+
+
+def test_the_readme_is_short_and_its_tables_are_readable():
+    with open(os.path.join(_REPO, 'README.md')) as f:
+        readme = f.read()
+    assert len(readme.splitlines()) <= 250 and len(readme) <= 25_000
+    cells = [cell for line in readme.splitlines() if line.startswith('|') for cell in line.split('|')]
+    assert max(len(cell) for cell in cells) <= 300
+    assert not re.search(r'\bsessions?\b', readme, re.I)
+
+
+def test_the_readme_links_only_to_files_that_exist():
+    with open(os.path.join(_REPO, 'README.md')) as f:
+        readme = f.read()
+    for target in re.findall(r'\]\(([^)#]+)\)', readme):
+        assert os.path.exists(os.path.join(_REPO, target)), target

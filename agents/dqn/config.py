@@ -41,7 +41,7 @@ class DQNConfig:
     train_freq: int = 1
     # How many gradient steps, each on its own sampled batch, every `train_freq` steps (Baselines: 1;
     # Stable-Baselines3's `gradient_steps`). A selector makes only a few thousand decisions; 4 took the
-    # root's transitions to 95% from 12,468 to 6,358 on average over 10 seeds (README).
+    # root's transitions to 95% from 12,468 to 6,358 on average over 10 seeds (docs/results.md).
     gradient_steps: int = 1
     # Copy online to target network every this many environment steps (Baselines).
     target_update_period: int = 500
