@@ -114,7 +114,7 @@ def benchmark_tasks(names=tasks.TASKS, steps: int = 3000, rounds: int = 3,
     samples = {name: {'env': [], 'raw': [], 'reset_ms': [], 'episode_steps': []} for name in names}
     reference_rates, retries = [], _ResetRetries()
     absl_logger = logging.getLogger('absl')
-    absl_logger.addFilter(retries)
+    absl_logger.addFilter(retries)  # dm_control's stack task logs its redrawn starts as errors.
     try:
         for _ in range(rounds):
             _measure_round(envs, samples, reference, reference_rates, steps, random_state)
@@ -127,7 +127,8 @@ def benchmark_tasks(names=tasks.TASKS, steps: int = 3000, rounds: int = 3,
         row = dict(steps_per_second=statistics.median(s['env']), ceiling=statistics.median(s['raw']),
                    ratio_to_ceiling=statistics.median([e / r for e, r in zip(s['env'], s['raw'])]),
                    reset_ms=statistics.median(s['reset_ms']),
-                   mean_episode_steps=statistics.median(s['episode_steps']))
+                   mean_episode_steps=statistics.median(s['episode_steps']),
+                   start_redraws=envs[name].start_redraws)
         if reference_rate:
             row['ratio_to_dm_control_stack'] = row['steps_per_second'] / reference_rate
         results[name] = row
@@ -150,6 +151,8 @@ def format_table(benchmark: dict) -> str:
         lines.append(f'dm_control stack_2_bricks_features: {reference_rate:.0f} steps/s (random actions, '
                      f'resets included; its start drawn again {benchmark["dm_control_stack_reset_retries"]} '
                      'times where its IK missed)')
+    redraws = ', '.join(f'{name} {row["start_redraws"]}' for name, row in benchmark['tasks'].items())
+    lines.append(f'start states drawn again where their IK missed: {redraws}')
     lines.append(f'cpu: {benchmark["cpu_count"]} cores; {benchmark["rounds"]} rounds of {benchmark["steps"]} '
                  'steps, medians')
     return '\n'.join(lines)

@@ -172,16 +172,18 @@ def evaluate_network(network, episodes: int, seed: int, progress: bool = False,
         ik_solves_per_episode=(solver.solves - solves_before) / episodes)
 
 
-def evaluate_concept(actor, concept: str, episodes: int, seed: int,
-                     overrides: Optional[dict] = None) -> ConceptEvaluation:
+def evaluate_concept(actor, concept: str, episodes: int, seed: int, overrides: Optional[dict] = None,
+                     environment=None) -> ConceptEvaluation:
     """Runs `actor` (an `agents.core.Actor`, e.g. a deterministic TRPO actor) for `episodes` episodes
-    of `concept`'s task, its config changed by `overrides`, seeded with `seed`."""
+    of `concept`'s task, its config changed by `overrides`, seeded with `seed`; or of `environment`,
+    already loaded so, where the actor reads more of it than its observations (the scripted ones)."""
     _check_count('episodes', episodes)
-    environment = tasks.load(concept, seed=seed, **(overrides or {}))
+    environment = environment or tasks.load(concept, seed=seed, **(overrides or {}))
     successes, returns, outcomes = 0, [], {}
     try:
         for _ in range(episodes):
             timestep = environment.reset()
+            actor.observe_first(timestep)
             total = 0.0
             while not timestep.last():
                 timestep = environment.step(actor.select_action(timestep.observation))

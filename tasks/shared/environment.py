@@ -30,6 +30,23 @@ class FastEnvironment(composer.Environment):
         kwargs.setdefault('max_reset_attempts', 5)  # A start state whose IK fails is redrawn.
         super().__init__(task, random_state=random_state, recompile_mjcf_every_episode=False, **kwargs)
         self._step_in_one_call = not self._has_substep_hooks()
+        self.start_redraws = 0  # Starts drawn again because their IK failed, over this environment's life.
+
+    def reset(self):
+        """composer's reset, drawing the start again when its IK fails (up to `max_reset_attempts`).
+
+        An unreachable draw is part of the start distribution, not an error: the redraws are counted in
+        `start_redraws` rather than logged as composer does. The draws are the same as composer's.
+        """
+        failed_attempts = 0
+        while True:
+            try:
+                return self._reset_attempt()
+            except composer.EpisodeInitializationError:
+                failed_attempts += 1
+                self.start_redraws += 1
+                if failed_attempts >= self._max_reset_attempts:
+                    raise
 
     def add_extra_hook(self, hook_name, hook_callable):
         super().add_extra_hook(hook_name, hook_callable)

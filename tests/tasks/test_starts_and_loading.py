@@ -230,3 +230,14 @@ def test_lift_yaw_edge_starts_are_a_training_option():
     np.testing.assert_array_equal(a.reset().observation['joint_sin_cos'], b.reset().observation['joint_sin_cos'])
     with pytest.raises(ValueError, match=r'start_yaw_edge_share must be in \[0, 1\], got 1.5'):
         lift.LiftConfig(start_yaw_edge_share=1.5)
+
+
+def test_starts_whose_ik_fails_are_drawn_again_and_counted_not_logged(caplog):
+    env = tasks.load('lift', seed=0)
+    with caplog.at_level('DEBUG'):
+        redraws = []
+        for _ in range(10):
+            env.reset()
+            redraws.append(env.start_redraws)
+    assert redraws == [0, 0, 0, 0, 0, 0, 0, 1, 1, 2]  # Lift's starts at seed 0: resets 8 and 10 redrew.
+    assert not [r for r in caplog.records if r.levelname == 'ERROR']
