@@ -170,7 +170,7 @@ def test_noop_variant_applies_to_a_nested_selector_too():
 
 
 def test_scripted_two_level_network_solves_the_task():
-    """Issue: the two-level network with a fixed rule must solve at least 90% of randomized episodes."""
+    """The two-level network with a fixed rule must solve at least 90% of randomized episodes."""
     loop = _loop(seed=0)
     successes = sum(loop.run_episode().success for _ in range(30))
     assert successes >= 27
