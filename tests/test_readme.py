@@ -44,3 +44,15 @@ def test_the_readme_links_only_to_files_that_exist():
         readme = f.read()
     for target in re.findall(r'\]\(([^)#]+)\)', readme):
         assert os.path.exists(os.path.join(_REPO, target)), target
+
+
+def test_every_python_example_in_the_readme_runs(tmp_path):
+    with open(os.path.join(_REPO, 'README.md')) as f:
+        readme = f.read()
+    use_it = _python_example()
+    examples = [block for block in re.findall(r'```python\n(.*?)```', readme, re.S) if block != use_it]
+    assert len(examples) >= 2  # Loading a task and running a network; the training example runs above.
+    for example in examples:
+        result = subprocess.run([sys.executable, '-c', example], cwd=tmp_path, capture_output=True,
+                                text=True, timeout=600, env=dict(os.environ, PYTHONPATH=_REPO))
+        assert result.returncode == 0, (example, result.stderr)
