@@ -77,18 +77,15 @@ class LiftConfig:
     start_tilt: float = np.radians(10.0)  # Largest tilt of the hand from pointing down, rad.
     start_joint_speed: float = 0.3  # Std of the arm joints' start velocities, rad/s.
     # Choice, a training aid, off (0) by default: this share of the starts draws its yaw offset from the
-    # outer start_yaw_edge_fraction of +-start_yaw_range, where greedy policies failed most (finger
-    # line 6-10 degrees off). Evaluations keep the uniform draw; with 0 no extra draw is made, so a seed
-    # gives the same starts as before the option existed. Tested, it did not mend those failures
-    # (docs/experiments.md, "What Lift needed").
+    # outer start_yaw_edge_fraction of +-start_yaw_range. Evaluations keep the uniform draw; with 0 no
+    # extra draw is made, so a seed gives the same starts as without the option (what it did:
+    # docs/experiments.md, "What Lift needed").
     start_yaw_edge_share: float = 0.0
     start_yaw_edge_fraction: float = 0.3
-    # Choice, off by default (Table 1): also observe the finger line's signed yaw and pitch against the
-    # prism's grasp axis (its y), in degrees / 90, as Orient's option of this name does. Table 1 gives
-    # Lift no prism orientation, so a start 10 degrees off looks like an aligned one until the fingers
-    # push the prism. Greedy policies failed the same few starts, most 8-10 degrees off, whatever their
-    # seed; with this they still did, and with it and TRPO's entropy bonus one seed of three
-    # reached 98 of 100 at 1 M (docs/experiments.md, "What Lift needed").
+    # Choice, off by default (Table 1 gives Lift no prism orientation, so a start 10 degrees off looks
+    # like an aligned one until the fingers push the prism): also observe the finger line's signed yaw
+    # and pitch against the prism's grasp axis (its y), in degrees / 90, as Orient's option of this name
+    # does. The shipped Lift observes it (docs/experiments.md, "What Lift needed").
     signed_finger_line: bool = False
     # Choice, off (None) by default, as Stack's option of this name: an npz of physics states recorded
     # at the network's Lift activations (`python -m launch.handoffs --concept lift --save-starts FILE`),

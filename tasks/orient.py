@@ -33,11 +33,11 @@ class OrientConfig:
     bonus: float = 50.0  # Choice: exceeds (step_limit + 1) / 2 = 25.5, the most that staying earns.
     distance_tolerance: float = 0.01  # eps_d, in metres. Choice.
     angle_tolerance: float = 10.0  # eps_theta, in degrees. Choice.
-    # Guiding terminals (Appendix B's "too far from the prism", made tight, and two of ours): with the three
-    # TRPO reached 95% in 0.36-0.54 M samples where the paper's took 2.3-2.5 M (docs/results.md). The paper's
-    # terminals: d_max=0.2, turn_away_margin=None, misaligned_height=None.
+    # Guiding terminals (Appendix B's "too far from the prism", made tight, and two of ours; their effect
+    # on training: docs/results.md). The paper's terminals: d_max=0.2, turn_away_margin=None,
+    # misaligned_height=None.
     # Distance of the pinch point from the goal beyond which the episode ends, in metres: starts are at
-    # most 10.5 cm away, so the hand may not back off more than a few centimetres. Choice (0.2 before).
+    # most 10.5 cm away, so the hand may not back off more than a few centimetres. Choice (0.2 with the paper's terminals).
     d_max: float = 0.12
     # The episode ends once theta_xy exceeds its value at the start by more than this many degrees, so
     # that turning the wrist the long way round ends it; None turns it off. Choice.

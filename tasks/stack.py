@@ -53,8 +53,7 @@ class StackConfig:
     # The prism in the hand as Lift leaves it (measured in the two-level network: finger 2 open, the
     # prism's centre 0.7-2 cm below the pinch point, turned up to 28 degrees about the finger line, 45
     # at the extremes). `python -m launch.handoffs --concept stack` compares these starts with the
-    # network's hand-offs; starts widened to cover all of those (yaw +-45 degrees, tilt 5, joint speed
-    # 0.4, drop 1.6 cm, pivot 40) trained more slowly and did not help the network (docs/experiments.md).
+    # network's hand-offs (starts widened to cover them all: docs/experiments.md).
     num_grasps: int = 4  # Grasps formed at the first reset, pinch points spread over grasp_heights.
     grasp_heights: tuple = (0.0, 0.015)  # Pinch point above the prism's centre when closing, metres.
     grasp_slide_range: float = 0.006  # Prism slid along its long axis in the grip, +-metres.
@@ -67,9 +66,8 @@ class StackConfig:
     recorded_start_share: float = 0.5
     # Choice, off by default (Table 1): also observe the finger line's signed yaw and pitch against the
     # cube's nearest face, in degrees / 90, as Orient's and Lift's options of this name do; otherwise
-    # the policy must work out from the prism's and cube's quaternions which way to turn the wrist. With
-    # it Stack reached 95% sooner (307,200-332,800 samples against 384,000-563,200, 3 seeds) but did no
-    # better in the network (docs/results.md, "What Stack does when it fails").
+    # the policy must work out from the prism's and cube's quaternions which way to turn the wrist (what
+    # it changed: docs/results.md, "What Stack does when it fails").
     signed_finger_line: bool = False
 
     def __post_init__(self):
@@ -254,7 +252,7 @@ class ReferenceGrasps:
         pivoted = np.empty(4)
         mujoco.mju_mulQuat(pivoted, pivot, prism_quat_in_pinch)
         pinch_quat = initializers.pinch_down_quat(prism_yaw)
-        if tilt:  # Untilted starts draw no tilt, so that they stay as they were before the option.
+        if tilt:  # Untilted starts draw no tilt: the same starts as a task without the option.
             pinch_quat = initializers.tilted(pinch_quat, random_state, tilt)
         pinch_rotation = np.empty(9)
         mujoco.mju_quat2Mat(pinch_rotation, pinch_quat)

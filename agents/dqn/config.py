@@ -40,8 +40,8 @@ class DQNConfig:
     # Gradient steps every `train_freq` environment steps (Baselines `train_freq`).
     train_freq: int = 1
     # How many gradient steps, each on its own sampled batch, every `train_freq` steps (Baselines: 1;
-    # Stable-Baselines3's `gradient_steps`). A selector makes only a few thousand decisions; 4 took the
-    # root's transitions to 95% from 12,468 to 6,358 on average over 10 seeds (docs/results.md).
+    # Stable-Baselines3's `gradient_steps`). A selector makes only a few thousand decisions; the main
+    # job's selectors take 4 (docs/results.md).
     gradient_steps: int = 1
     # Copy online to target network every this many environment steps (Baselines).
     target_update_period: int = 500

@@ -23,7 +23,7 @@ class TRPOConfig:
     gae_lambda: float = 0.98
     # Environment steps collected per update, summed over workers. The paper's 1024 is Baselines'
     # per-worker horizon: trpo_mpi averages the gradient over its 16 MPI workers, 16,384 steps per
-    # update. Ours is 1024 in all; 4096 left Lift where it was (docs/experiments.md, "What Lift needed").
+    # update. Ours is 1024 in all (a larger batch: docs/experiments.md, "What Lift needed").
     timesteps_per_batch: int = 1024
     # Conjugate gradient iterations solving F x = g (Baselines `cg_iters`).
     cg_iters: int = 10
