@@ -11,7 +11,6 @@ report medians, because a shared machine is noisy: only the ratios measured side
 mean much.
 """
 
-import logging
 import os
 import statistics
 import time
@@ -64,23 +63,6 @@ def _raw_ceiling(env, trajectory):
     return num_steps / (time.perf_counter() - start)
 
 
-class _ResetRetries(logging.Filter):
-    """Counts, and keeps off the console, composer's log line for a start that failed and was drawn again
-    (dm_control's stack task draws starts its IK does not always reach: a retry, not an error of ours),
-    and the IK's own warning before it."""
-
-    def __init__(self):
-        super().__init__()
-        self.count = 0
-
-    def filter(self, record) -> bool:
-        message = record.getMessage()
-        if message.startswith('Error during episode reset'):
-            self.count += 1
-            return False
-        return not message.startswith('Failed to converge')
-
-
 def _load_dm_control_stack():
     from dm_control import manipulation  # Imported here: it builds its task registry on import.
     return manipulation.load('stack_2_bricks_features', seed=0)
@@ -112,14 +94,9 @@ def benchmark_tasks(names=tasks.TASKS, steps: int = 3000, rounds: int = 3,
     envs = {name: tasks.load(name, seed=0) for name in names}
     reference = _load_dm_control_stack() if dm_control_reference else None
     samples = {name: {'env': [], 'raw': [], 'reset_ms': [], 'episode_steps': []} for name in names}
-    reference_rates, retries = [], _ResetRetries()
-    absl_logger = logging.getLogger('absl')
-    absl_logger.addFilter(retries)  # dm_control's stack task logs its redrawn starts as errors.
-    try:
-        for _ in range(rounds):
-            _measure_round(envs, samples, reference, reference_rates, steps, random_state)
-    finally:
-        absl_logger.removeFilter(retries)
+    reference_rates = []
+    for _ in range(rounds):
+        _measure_round(envs, samples, reference, reference_rates, steps, random_state)
     reference_rate = statistics.median(reference_rates) if reference_rates else None
     results = {}
     for name in names:
@@ -133,7 +110,6 @@ def benchmark_tasks(names=tasks.TASKS, steps: int = 3000, rounds: int = 3,
             row['ratio_to_dm_control_stack'] = row['steps_per_second'] / reference_rate
         results[name] = row
     return {'tasks': results, 'dm_control_stack_steps_per_second': reference_rate,
-            'dm_control_stack_reset_retries': retries.count,
             'cpu_count': os.cpu_count(), 'rounds': rounds, 'steps': steps}
 
 
@@ -149,8 +125,7 @@ def format_table(benchmark: dict) -> str:
                      f'{versus:>14}')
     if reference_rate:
         lines.append(f'dm_control stack_2_bricks_features: {reference_rate:.0f} steps/s (random actions, '
-                     f'resets included; its start drawn again {benchmark["dm_control_stack_reset_retries"]} '
-                     'times where its IK missed)')
+                     'resets included)')
     redraws = ', '.join(f'{name} {row["start_redraws"]}' for name, row in benchmark['tasks'].items())
     lines.append(f'start states drawn again where their IK missed: {redraws}')
     lines.append(f'cpu: {benchmark["cpu_count"]} cores; {benchmark["rounds"]} rounds of {benchmark["steps"]} '

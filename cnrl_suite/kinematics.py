@@ -8,7 +8,6 @@ servo the joints there: `clip(gain * wrap(q_target - q))`.
 import functools
 import math
 
-from absl import logging as absl_logging
 from dm_control import mjcf
 import numpy as np
 
@@ -45,23 +44,16 @@ class Kinematics:
         start = world.joint_pos[ARM] if start is None else np.asarray(start)
         self.physics.data.qpos[self.world.indices['qpos']] = world.joint_pos
         pinch_pos = np.asarray(pinch_pos)
-        # An unreachable target is normal here (the controller servos towards the closest pose), so
-        # dm_control's "failed to converge" warning is silenced for the call.
-        verbosity = absl_logging.get_verbosity()
-        absl_logging.set_verbosity(absl_logging.ERROR)
-        try:
-            qpos, converged, error = self._poser.solve_with_error(self.physics, pinch_pos, quat, start,
-                                                                  num_joints)
-            if converged:
-                return qpos
-            self.retries += 1
-            home = start.copy()
-            home[:num_joints] = constants.HOME_ARM_QPOS[:num_joints]
-            retry, _, retry_error = self._poser.solve_with_error(self.physics, pinch_pos, quat, home,
-                                                                 num_joints)
-            return retry if retry_error < error else qpos
-        finally:
-            absl_logging.set_verbosity(verbosity)
+        # An unreachable target is normal here: the controller servos towards the closest pose.
+        qpos, converged, error = self._poser.solve_with_error(self.physics, pinch_pos, quat, start,
+                                                              num_joints)
+        if converged:
+            return qpos
+        self.retries += 1
+        home = start.copy()
+        home[:num_joints] = constants.HOME_ARM_QPOS[:num_joints]
+        retry, _, retry_error = self._poser.solve_with_error(self.physics, pinch_pos, quat, home, num_joints)
+        return retry if retry_error < error else qpos
 
 
 @functools.lru_cache(maxsize=1)

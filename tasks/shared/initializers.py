@@ -2,6 +2,7 @@
 
 import math
 
+from absl import logging as absl_logging
 from dm_control import composer
 from dm_control.entities.manipulators import base as manipulator_base
 from dm_control.utils import inverse_kinematics
@@ -74,7 +75,12 @@ class ArmPoser:
         return arm_qpos
 
     def solve_with_error(self, physics, pinch_pos, pinch_quat, start_qpos=None, num_joints=None):
-        """(six arm joint angles, whether the solve converged, its residual): `solve` without raising."""
+        """(six arm joint angles, whether the solve converged, its residual): `solve` without raising.
+
+        dm_control logs a warning when a solve does not converge; every caller gets that answer back and
+        acts on it (a start drawn again, a controller servoing towards the closest pose), so the warning
+        is silenced for the call.
+        """
         if self._scratch is None:
             self._scratch = physics.copy(share_model=True)
         scratch = self._scratch
@@ -83,10 +89,15 @@ class ArmPoser:
         scratch.data.qpos[indices['qpos'][:constants.NUM_ARM_JOINTS]] = (
             constants.HOME_ARM_QPOS if start_qpos is None else start_qpos)
         joint_names = self._world.joint_names[:num_joints]
-        result = inverse_kinematics.qpos_from_site_pose(
-            scratch, self._world.hand.pinch_site.full_identifier, target_pos=pinch_pos,
-            target_quat=pinch_quat, joint_names=joint_names, tol=_IK_TOLERANCE,
-            max_steps=_IK_MAX_STEPS, inplace=True)
+        verbosity = absl_logging.get_verbosity()
+        absl_logging.set_verbosity(absl_logging.ERROR)
+        try:
+            result = inverse_kinematics.qpos_from_site_pose(
+                scratch, self._world.hand.pinch_site.full_identifier, target_pos=pinch_pos,
+                target_quat=pinch_quat, joint_names=joint_names, tol=_IK_TOLERANCE,
+                max_steps=_IK_MAX_STEPS, inplace=True)
+        finally:
+            absl_logging.set_verbosity(verbosity)
         arm_qpos = result.qpos[indices['qpos'][:constants.NUM_ARM_JOINTS]].copy()
         return arm_qpos, bool(result.success), float(result.err_norm)
 

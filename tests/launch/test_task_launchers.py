@@ -30,10 +30,12 @@ def test_bench_env_reports_ratios(tmp_path):
             assert row[key] > 0, key
         assert row['mean_episode_steps'] > 0
     assert figures['dm_control_stack_steps_per_second'] > 0
-    # dm_control's stack task redraws starts its IK missed: counted, not logged as errors.
-    assert figures['dm_control_stack_reset_retries'] >= 0
+    # Starts whose IK missed are drawn again: counted, not logged as errors or IK warnings.
+    redraws = {name: figures['tasks'][name]['start_redraws'] for name in ('orient', 'grasp_and_stack')}
+    assert all(count >= 0 for count in redraws.values())
     assert 'ERROR' not in result.stderr and 'Failed to converge' not in result.stderr
-    assert f"drawn again {figures['dm_control_stack_reset_retries']} times" in result.stdout
+    assert (f"start states drawn again where their IK missed: orient {redraws['orient']}, "
+            f"grasp_and_stack {redraws['grasp_and_stack']}") in result.stdout
 
 
 def test_a_launcher_prints_no_display_or_deprecation_warnings(tmp_path):

@@ -240,4 +240,4 @@ def test_starts_whose_ik_fails_are_drawn_again_and_counted_not_logged(caplog):
             env.reset()
             redraws.append(env.start_redraws)
     assert redraws == [0, 0, 0, 0, 0, 0, 0, 1, 1, 2]  # Lift's starts at seed 0: resets 8 and 10 redrew.
-    assert not [r for r in caplog.records if r.levelname == 'ERROR']
+    assert not [r for r in caplog.records if r.levelname in ('ERROR', 'WARNING')]  # Nor IK warnings.
