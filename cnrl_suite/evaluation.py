@@ -178,7 +178,8 @@ def evaluate_concept(actor, concept: str, episodes: int, seed: int, overrides: O
     of `concept`'s task, its config changed by `overrides`, seeded with `seed`; or of `environment`,
     already loaded so, where the actor reads more of it than its observations (the scripted ones)."""
     _check_count('episodes', episodes)
-    environment = environment or tasks.load(concept, seed=seed, **(overrides or {}))
+    if environment is None:
+        environment = tasks.load(concept, seed=seed, **(overrides or {}))
     successes, returns, outcomes = 0, [], {}
     try:
         for _ in range(episodes):

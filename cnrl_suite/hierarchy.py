@@ -349,6 +349,18 @@ class HierarchicalLoop:
             self.logger.write(event)
 
 
+def loop_at_episode(network, seed: int, first_episode: int = 0) -> HierarchicalLoop:
+    """A loop of `network` on the full task seeded with `seed`, after `first_episode` episodes run
+    without a logger: its next episode is episode `first_episode` of an evaluation at that seed (each
+    reset draws the next start from the seeded task), ready to be recorded or rendered."""
+    if first_episode < 0:
+        raise ValueError(f'`first_episode` must be 0 or more, got {first_episode}')
+    loop = HierarchicalLoop(network, tasks.load('grasp_and_stack', seed=seed), keep_trace=False)
+    for _ in range(first_episode):
+        loop.run_episode()
+    return loop
+
+
 class SelectorEnvironment(dm_env.Environment):
     """One selector's decision process as a dm_env environment: the SMDP a selector agent trains in.
 

@@ -19,7 +19,6 @@ import numpy as np
 import rerun as rr
 
 from cnrl_suite import hierarchy
-import tasks
 from tasks import grasp_and_stack
 from tasks import orient
 from tasks.shared import constants
@@ -175,15 +174,10 @@ def record_episodes(network, seed: int, out: str, episodes: int = 1, first_episo
     Returns:
       The loop (its trace is the last episode's) and the recorded episodes' summaries.
     """
-    if first_episode < 0:
-        raise ValueError(f'`first_episode` must be 0 or more, got {first_episode}')
     if episodes <= 0:
         raise ValueError(f'`episodes` must be positive, got {episodes}')
-    environment = tasks.load('grasp_and_stack', seed=seed)
-    loop = hierarchy.HierarchicalLoop(network, environment, keep_trace=False)
-    for _ in range(first_episode):
-        loop.run_episode()  # Each reset draws the next start from the seeded task: skip to the one asked.
-    logger = RerunTimeline(network, environment, path=out, spawn=spawn, serve=serve,
+    loop = hierarchy.loop_at_episode(network, seed, first_episode)
+    logger = RerunTimeline(network, loop.environment, path=out, spawn=spawn, serve=serve,
                            recording_name=recording_name)
     loop.logger, loop.keep_trace = logger, True
     summaries = [loop.run_episode() for _ in range(episodes)]

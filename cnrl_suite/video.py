@@ -15,7 +15,6 @@ from PIL import ImageDraw
 from PIL import ImageFont
 
 from cnrl_suite import hierarchy
-import tasks
 
 CONTROL_SECONDS = 0.05  # One environment step: the tasks' 20 Hz control.
 LAST_FRAME_MS = 1500  # A GIF holds its last frame this long before it loops, to show how it ended.
@@ -85,13 +84,8 @@ def render_episode(network, seed: int, out: str, first_episode: int = 0, camera:
                    height: int = 240, width: int = 320, every: int = 1):
     """Runs episode `first_episode` of `network` on the full task seeded with `seed` (those before it
     unrendered, as `timeline.record_episodes` does) into the video `out`; returns its summary."""
-    if first_episode < 0:
-        raise ValueError(f'`first_episode` must be 0 or more, got {first_episode}')
-    environment = tasks.load('grasp_and_stack', seed=seed)
-    loop = hierarchy.HierarchicalLoop(network, environment, keep_trace=False)
-    for _ in range(first_episode):
-        loop.run_episode()
-    video = EpisodeVideo(environment, camera, height, width, every)
+    loop = hierarchy.loop_at_episode(network, seed, first_episode)
+    video = EpisodeVideo(loop.environment, camera, height, width, every)
     loop.logger = video
     summary = loop.run_episode()
     video.save(out)

@@ -49,14 +49,25 @@ def checkpoints_from_arguments(args) -> dict:
     return {library.ROOT: args.selector_checkpoint, library.GRASP: args.grasp_checkpoint}
 
 
-def selector_policies_from_arguments(parser, args, invalid_child: str = 'mask') -> dict:
-    """The trained selectors `--selector-checkpoint` and `--grasp-checkpoint` name, as `library.build`
-    keyword arguments; a bad checkpoint ends the launcher with its error."""
+def add_deployed_network_arguments(parser, concepts_default: str = 'scripted') -> None:
+    """The network a launcher runs: `--network`, `--concepts`, `--invalid-child`, `--regions` and the
+    selectors' checkpoints (`network_from_arguments` builds it)."""
+    add_network_arguments(parser, concepts_default)
+    parser.add_argument('--invalid-child', choices=('mask', 'noop'), default='mask')
+    add_regions_argument(parser)
+    add_checkpoint_arguments(parser)
+
+
+def network_from_arguments(parser, args):
+    """The network `add_deployed_network_arguments`' flags name, its selectors trained where a checkpoint
+    is given; a bad checkpoint ends the launcher with its error."""
     try:
-        return learned.dqn_selector_policies(checkpoints_from_arguments(args), args.network, args.concepts,
-                                             invalid_child)
+        policies = learned.dqn_selector_policies(checkpoints_from_arguments(args), args.network,
+                                                 args.concepts, args.invalid_child)
     except (ValueError, checkpointing.CheckpointError) as e:
         parser.error(str(e))
+    return library.build(args.network, args.concepts, invalid_child=args.invalid_child, regions=args.regions,
+                         **policies)
 
 
 def policy_summary(args) -> dict:

@@ -15,26 +15,20 @@ root's, and in the multilevel network Grasp's).
 import argparse
 
 from cnrl_suite import evaluation
-from cnrl_suite import library
 from launch import common
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    common.add_network_arguments(parser)
+    common.add_deployed_network_arguments(parser)
     parser.add_argument('--episodes', type=int, default=100)
     parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument('--invalid-child', choices=('mask', 'noop'), default='mask')
-    common.add_regions_argument(parser)
-    common.add_checkpoint_arguments(parser)
     parser.add_argument('--json', default=None)
     parser.add_argument('--no-progress', action='store_true')
     args = parser.parse_args(argv)
     if args.episodes <= 0:
         parser.error('--episodes must be positive')
-    policies = common.selector_policies_from_arguments(parser, args, args.invalid_child)
-    network = library.build(args.network, args.concepts, invalid_child=args.invalid_child,
-                            regions=args.regions, **policies)
+    network = common.network_from_arguments(parser, args)
     measured = evaluation.evaluate_network(network, args.episodes, args.seed, progress=not args.no_progress,
                                            description=f'evaluate {args.network}')
     result = dict(network=args.network, concepts=args.concepts, invalid_child=args.invalid_child,

@@ -44,7 +44,7 @@ def on_grid(steps, values, grid):
 def evaluation_summary(evaluations, mean_from: int, mean_to: Optional[int] = None) -> dict:
     """The first training evaluation at 95% or more, the best, and the mean rate over
     [`mean_from`, `mean_to`] samples (to the end if None)."""
-    first = runs_lib.first_evaluation_reaching(evaluations, 0.95)
+    first = runs_lib.first_evaluation_reaching(evaluations, runs_lib.SUCCESS_TARGET)
     best = max(evaluations, key=lambda e: e['success_rate'])  # The first of equals, as best.npz keeps.
     late = [e['success_rate'] for e in evaluations
             if e['env_steps'] >= mean_from and (mean_to is None or e['env_steps'] <= mean_to)]

@@ -13,7 +13,6 @@ project); a `.gif` only Pillow.
 import argparse
 import os
 
-from cnrl_suite import library
 from cnrl_suite import video
 from launch import common
 
@@ -27,13 +26,10 @@ def _size(text: str):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    common.add_network_arguments(parser, concepts_default='learned')
+    common.add_deployed_network_arguments(parser, concepts_default='learned')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--episode', type=int, default=0,
                         help='the episode to render, counting from 0 (those before it run unrendered)')
-    parser.add_argument('--invalid-child', choices=('mask', 'noop'), default='mask')
-    common.add_regions_argument(parser)
-    common.add_checkpoint_arguments(parser)
     parser.add_argument('--out', required=True, help='the .mp4 or .gif file to write')
     parser.add_argument('--camera', choices=('front', 'side'), default='front')
     parser.add_argument('--size', type=_size, default=(320, 240), help='WIDTHxHEIGHT in pixels')
@@ -43,9 +39,7 @@ def main(argv=None):
         parser.error('--episode must be 0 or more and --every positive')
     if os.path.splitext(args.out)[1].lower() not in ('.mp4', '.gif'):
         parser.error(f'--out must be an .mp4 or a .gif file, got {args.out!r}')
-    policies = common.selector_policies_from_arguments(parser, args, args.invalid_child)
-    network = library.build(args.network, args.concepts, invalid_child=args.invalid_child,
-                            regions=args.regions, **policies)
+    network = common.network_from_arguments(parser, args)
     summary = video.render_episode(network, args.seed, args.out, args.episode, args.camera,
                                    height=args.size[1], width=args.size[0], every=args.every)
     print(f'episode {args.episode}: {summary.outcome.value} in {summary.env_steps} steps, '

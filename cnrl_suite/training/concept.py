@@ -27,11 +27,11 @@ from cnrl_suite import progress as progress_bars
 from cnrl_suite import seeding
 from cnrl_suite.training import runs
 import tasks
+from tasks.shared import concept as concept_module
 from tasks.shared import start_replay
 
 # The network's control concepts, and the full task: the monolithic baseline.
 TRAINABLE = learned.CONTROL_CONCEPTS + ('grasp_and_stack',)
-SUCCESS_TARGET = 0.95
 
 
 @dataclasses.dataclass(frozen=True)
@@ -58,10 +58,7 @@ class ConceptTrainingConfig:
     def __post_init__(self):
         if self.concept not in TRAINABLE:
             raise ValueError(f'`concept` must be one of {", ".join(TRAINABLE)}; got {self.concept!r}')
-        for name in ('steps', 'eval_every', 'eval_episodes'):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-                raise ValueError(f'`{name}` must be a positive integer, got {value!r}')
+        concept_module.check_positive_integers(self, 'steps', 'eval_every', 'eval_episodes')
         if not 0.0 <= self.replay_failed_starts < 1.0:
             raise ValueError(f'`replay_failed_starts` must be in [0, 1), got {self.replay_failed_starts!r}')
         tasks.make_config(self.concept, **self.task_overrides)  # Raises for unknown or bad fields.
@@ -231,7 +228,7 @@ def train_concept(config: ConceptTrainingConfig, trpo: Optional[trpo_config.TRPO
     wall = max(time.perf_counter() - start, 1e-9)
     agent_seconds = timing['learner_seconds'] + timing['actor_seconds']
     evaluations = run.progress['evaluations']
-    first = runs.first_evaluation_reaching(evaluations, SUCCESS_TARGET)
+    first = runs.first_evaluation_reaching(evaluations, runs.SUCCESS_TARGET)
     result = ConceptTrainingResult(
         settings=run.run.settings, commands=run.progress['commands'], env_steps=run.agent.num_steps,
         updates=run.agent.num_updates, env_steps_to_95=first and first['env_steps'],

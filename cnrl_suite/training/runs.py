@@ -15,6 +15,8 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional
 
 from agents import checkpointing
 
+# The success rate whose first evaluation a run reports (`env_steps_to_95`): the paper's 95%.
+SUCCESS_TARGET = 0.95
 PROGRESS_FILE = 'progress.json'
 RESULT_FILE = 'result.json'
 CURVE_FILE = 'learning_curve.png'
@@ -67,8 +69,9 @@ def plot_curve(path: str, x, ys: Dict[str, Iterable[float]], xlabel: str, title:
 
 def changed_fields(config, base) -> dict:
     """The fields of dataclass `config` whose values differ from `base`'s, as a run's settings name them."""
+    base_values = checkpointing.config_to_dict(base)
     return {name: value for name, value in checkpointing.config_to_dict(config).items()
-            if value != checkpointing.config_to_dict(base)[name]}
+            if value != base_values[name]}
 
 
 def result_json(result, left_out=()) -> dict:

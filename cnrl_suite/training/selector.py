@@ -31,10 +31,10 @@ from cnrl_suite import library
 from cnrl_suite import seeding
 from cnrl_suite.training import runs
 import tasks
+from tasks.shared import concept as concept_module
 
 EVAL_EVERY_EPISODES = 50  # Paper: ten test episodes for every 50 training episodes.
 EVAL_EPISODES = 10
-SUCCESS_TARGET = 0.95
 # Choice: a choice outside the child's region costs 10% of the selector's best step reward. With the
 # paper's 0 the wasted step costs only 1 - gamma of the choice's value (docs/experiments.md).
 INVALID_CHOICE_PENALTY = 0.1
@@ -65,7 +65,7 @@ class SelectorTrainingConfig:
     # Training episodes between evaluations, and episodes per evaluation (paper: 50 and 10).
     eval_every: int = EVAL_EVERY_EPISODES
     eval_episodes: int = EVAL_EPISODES
-    # Stop at the first evaluation that reaches `SUCCESS_TARGET`.
+    # Stop at the first evaluation that reaches 95% (`runs.SUCCESS_TARGET`).
     stop_at_target: bool = False
     # Multilevel, training the root: a trained Grasp selector's checkpoint, frozen (the paper trained
     # each selector after its children); None leaves Grasp its rule.
@@ -78,12 +78,10 @@ class SelectorTrainingConfig:
             if getattr(self, name) not in valid:
                 raise ValueError(f'`{name}` must be one of {", ".join(valid)}; got {getattr(self, name)!r}')
         library.policy_keyword(self.network, self.selector)  # Raises for a selector the network lacks.
-        for name in ('max_env_steps', 'eval_every', 'eval_episodes'):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-                raise ValueError(f'`{name}` must be a positive integer, got {value!r}')
+        concept_module.check_positive_integers(self, 'max_env_steps', 'eval_every', 'eval_episodes')
         if not self.invalid_choice_penalty >= 0:
-            raise ValueError(f'`invalid_choice_penalty` must be 0 or more, got {self.invalid_choice_penalty!r}')
+            raise ValueError('`invalid_choice_penalty` must be 0 or more, got '
+                             f'{self.invalid_choice_penalty!r}')
         if self.grasp_checkpoint and self.selector == library.GRASP:
             raise ValueError('`grasp_checkpoint` gives a trained Grasp to the root; it cannot also be '
                              'the selector being trained')
@@ -196,7 +194,7 @@ class _SelectorRun:
                                 initial=min(progress['env_steps'], config.max_env_steps), unit='step',
                                 desc=f'{config.network} {config.selector} selector', disable=not progress_bar)
         start, agent_before = time.perf_counter(), sum(agent.timing.values())
-        reached = any(e['success_rate'] >= SUCCESS_TARGET for e in progress['evaluations'])
+        reached = any(e['success_rate'] >= runs.SUCCESS_TARGET for e in progress['evaluations'])
         while progress['env_steps'] < config.max_env_steps and not (config.stop_at_target and reached):
             loop.run_episode()
             progress['episodes'] += 1
@@ -208,7 +206,7 @@ class _SelectorRun:
                 progress['wall_seconds'] += time.perf_counter() - start
                 start, agent_before = time.perf_counter(), sum(agent.timing.values())
                 rate = self.evaluate()  # Its time counts in the next interval's wall time.
-                reached = reached or rate >= SUCCESS_TARGET
+                reached = reached or rate >= runs.SUCCESS_TARGET
                 bar.set_postfix(success=f'{rate:.2f}', eps=f'{agent.epsilon():.2f}')
         bar.close()
         progress['agent_seconds'] += sum(agent.timing.values()) - agent_before
@@ -219,7 +217,8 @@ class _SelectorRun:
     def result(self, dqn: dqn_config.DQNConfig) -> SelectorTrainingResult:
         progress, config = self.progress, self.config
         evaluations = progress['evaluations']
-        first = runs.first_evaluation_reaching(evaluations, SUCCESS_TARGET, keys=('env_steps', 'decisions'))
+        first = runs.first_evaluation_reaching(evaluations, runs.SUCCESS_TARGET,
+                                               keys=('env_steps', 'decisions'))
         return SelectorTrainingResult(
             settings=self.run.settings, selector=config.selector, eval_every=config.eval_every,
             eval_episodes=config.eval_episodes, env_steps_to_95=first and first['env_steps'],

@@ -46,6 +46,7 @@ def ship_concept(run_dir: str, dest: str, checkpoint: str = 'last', episodes: in
     progress = runs.read_json(progress_path)
     settings = progress['settings']
     concept, overrides = settings['concept'], settings.get('overrides', {})
+    evaluations = progress['evaluations']
     source = os.path.join(run_dir, 'trpo.npz' if checkpoint == 'last' else 'best.npz')
     os.makedirs(dest, exist_ok=True)
     weights = os.path.join(dest, f'{concept}.npz')
@@ -61,8 +62,8 @@ def ship_concept(run_dir: str, dest: str, checkpoint: str = 'last', episodes: in
         checkpoint=f'{checkpoint} ({os.path.basename(source)} of {run_dir})',
         trained_env_steps=measured.trained_steps, wall_seconds=round(progress['wall_seconds']),
         machine='2 CPU cores, no GPU', code_commit=_commit(),
-        first_training_evaluation_at_95_percent=runs.first_evaluation_reaching(progress['evaluations'], 0.95),
-        first_training_evaluation_at_100_percent=runs.first_evaluation_reaching(progress['evaluations'], 1.0),
+        first_training_evaluation_at_95_percent=runs.first_evaluation_reaching(evaluations, runs.SUCCESS_TARGET),
+        first_training_evaluation_at_100_percent=runs.first_evaluation_reaching(evaluations, 1.0),
         training_evaluation_episodes=progress.get('eval_episodes'),
         evaluation=dict(command=_evaluation_command(concept, weights, episodes, seed, overrides),
                         episodes=episodes, seed=seed, success_rate=measured.success_rate,
