@@ -66,6 +66,15 @@ def save(path: str, *, agent: str, config: Mapping[str, Any],
     write_atomically(path, lambda f: np.savez(f, **payload))
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+_CREATED_FILE_MODE = 0o666 & ~_umask()  # The mode `open(path, 'w')` gives a new file.
+
+
 def write_atomically(path: str, write) -> None:
     """Calls `write(binary_file)` on a temporary file beside `path`, then renames it over `path`.
 
@@ -76,6 +85,7 @@ def write_atomically(path: str, write) -> None:
     fd, tmp_path = tempfile.mkstemp(dir=directory, prefix='.' + os.path.basename(path),
                                     suffix='.tmp')
     try:
+        os.fchmod(fd, _CREATED_FILE_MODE)  # mkstemp's 0600 would hide the file from the user's group.
         with os.fdopen(fd, 'wb') as f:
             write(f)
             f.flush()
@@ -112,7 +122,7 @@ def load(path: str, *, agent: str, config_cls: Optional[type] = None) -> Checkpo
 
     Raises:
       CheckpointError: unreadable/corrupt file, wrong format version, wrong agent kind,
-        or a config whose fields differ from `config_cls`.
+        a config whose fields differ from `config_cls`, or an array holding NaN or inf.
     """
     if not os.path.isfile(path):
         raise CheckpointError(path, 'no such file')
@@ -148,6 +158,9 @@ def load(path: str, *, agent: str, config_cls: Optional[type] = None) -> Checkpo
             raise CheckpointError(
                 path, f'config fields do not match {config_cls.__name__}: missing '
                 f'{sorted(missing - defaulted)}, unexpected {sorted(set(config) - expected)}')
+    for name, value in arrays.items():  # Weights, statistics and replay hold only finite numbers.
+        if np.issubdtype(value.dtype, np.inexact) and not np.isfinite(value).all():
+            raise CheckpointError(path, f'array {name!r} holds NaN or infinite values')
     return Checkpoint(config=config, arrays=arrays, extra=header.get('extra', {}))
 
 

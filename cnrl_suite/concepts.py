@@ -117,6 +117,10 @@ class SelectorConcept:
                  invalid_child: str = 'mask'):
         if invalid_child not in ('mask', 'noop'):
             raise ValueError(f'`invalid_child` must be "mask" or "noop": got {invalid_child!r}')
+        if isinstance(children, str) or not all(isinstance(c, str) for c in children):
+            raise ValueError(f'`children` must be a sequence of concept names, got {children!r}')
+        if not children or len(set(children)) != len(children):
+            raise ValueError(f'`children` must name at least one concept, each once, got {children!r}')
         self.name = name or definition.name
         self.definition = definition
         self.children = tuple(children)

@@ -9,6 +9,8 @@ evaluation stream could be another seed's training stream in a sweep.
 
 import numpy as np
 
+from tasks.shared import configs
+
 # The named streams, in the order of their spawn keys (append new ones: the order fixes the seeds).
 STREAMS = ('environment', 'agent', 'evaluation', 'recording')
 
@@ -17,9 +19,8 @@ def sequence(seed: int, stream: str, *index: int) -> np.random.SeedSequence:
     """The SeedSequence of `stream` (and `index`, e.g. the evaluation's count) under the run's `seed`."""
     if stream not in STREAMS:
         raise ValueError(f'unknown random stream {stream!r}; the streams are {", ".join(STREAMS)}')
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f'a run seed must be a non-negative integer, got {seed!r}')
-    return np.random.SeedSequence(int(seed), spawn_key=(STREAMS.index(stream), *map(int, index)))
+    seed = configs.check_seed(seed)
+    return np.random.SeedSequence(seed, spawn_key=(STREAMS.index(stream), *map(int, index)))
 
 
 def derive(seed: int, stream: str, *index: int) -> int:

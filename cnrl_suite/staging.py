@@ -12,6 +12,7 @@ from tasks import grasp_and_stack
 from tasks import lift as lift_module
 from tasks import stack as stack_module
 from tasks.shared import concept
+from tasks.shared import configs
 from tasks.shared import constants
 from tasks.shared import geometry
 from tasks.shared import world as world_module
@@ -29,6 +30,14 @@ class StagingConfig:
     tip_limit: float = 15.0  # Degrees.
     hand_distance_max: float = 0.1  # Staging-2: pinch point to prism beyond which the prism is lost.
     finger_close_command: float = stack_module.StackConfig().finger_close_command
+
+    FIELD_BOUNDS = dict(
+        step_limit=configs.COUNT, tolerance=configs.POSITIVE, tip_limit=configs.DEGREES,
+        hand_distance_max=configs.POSITIVE,
+        finger_close_command=configs.between(-constants.FINGER_VELOCITY_LIMIT, constants.FINGER_VELOCITY_LIMIT))
+
+    def __post_init__(self):
+        configs.check_fields(self)
 
 
 class Staging1Concept(concept.ConceptDefinition):

@@ -29,9 +29,9 @@ def _specs(name: str) -> dict:
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--episodes', type=int, default=100)
-    parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument('--json', default=None)
+    parser.add_argument('--episodes', type=common.count, default=100)
+    parser.add_argument('--seed', type=common.seed, default=0)
+    parser.add_argument('--json', default=None, type=common.output_file)
     args = parser.parse_args(argv)
     if args.episodes <= 0:
         parser.error('--episodes must be positive')

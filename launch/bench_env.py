@@ -19,10 +19,10 @@ import tasks
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--tasks', default=','.join(tasks.TASKS))
-    parser.add_argument('--steps', type=int, default=3000, help='control steps per measurement')
-    parser.add_argument('--rounds', type=int, default=3, help='alternating measurement rounds')
+    parser.add_argument('--steps', type=common.count, default=3000, help='control steps per measurement')
+    parser.add_argument('--rounds', type=common.count, default=3, help='alternating measurement rounds')
     parser.add_argument('--no-dm-control', action='store_true', help='skip the dm_control reference')
-    parser.add_argument('--json', default=None, help='also write the results to this JSON file')
+    parser.add_argument('--json', default=None, type=common.output_file, help='also write the results to this JSON file')
     args = parser.parse_args(argv)
     try:
         figures = benchmark.benchmark_tasks([n for n in args.tasks.split(',') if n], args.steps, args.rounds,

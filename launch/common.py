@@ -1,15 +1,102 @@
-"""What the launchers' command lines share: override flags, network flags and JSON output."""
+"""What the launchers' command lines share: checked argument types, override flags, network flags and
+JSON output.
+
+The argument types check a flag's value when the command line is parsed, before any work starts: a
+bad value ends the launcher with an argparse error (exit status 2) naming the flag, with no traceback
+and nothing written.
+"""
 
 import argparse
 import ast
+import os
+import tempfile
 
 from agents import checkpointing
 from cnrl_suite import evaluation
 from cnrl_suite import learned
 from cnrl_suite import library
 from cnrl_suite.training import runs
+from tasks.shared import configs
 
 write_json = runs.write_json_atomically
+
+
+def count(text: str) -> int:
+    """An integer >= 1 (episodes, steps, rounds)."""
+    return _integer(text, 1)
+
+
+def non_negative(text: str) -> int:
+    """An integer >= 0 (an episode index, a worker count where 0 means in-process)."""
+    return _integer(text, 0)
+
+
+def _integer(text: str, low: int) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not an integer') from None
+    if value < low:
+        raise argparse.ArgumentTypeError(f'must be {low} or more, got {value}')
+    return value
+
+
+def seed(text: str) -> int:
+    """A seed: an integer in [0, 2**32)."""
+    try:
+        return configs.check_seed(int(text))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'a seed is an integer in [0, 2**32), got {text!r}') from None
+
+
+def existing_file(text: str) -> str:
+    """A path to a file that exists (a checkpoint, recorded starts)."""
+    if not os.path.isfile(text):
+        raise argparse.ArgumentTypeError(f'{text!r} is a folder, not a file' if os.path.isdir(text)
+                                         else f'no file {text!r}')
+    return text
+
+
+def existing_folder(text: str) -> str:
+    """A path to a folder that exists (a training run's)."""
+    if not os.path.isdir(text):
+        raise argparse.ArgumentTypeError(f'{text!r} is a file, not a folder' if os.path.exists(text)
+                                         else f'no folder {text!r}')
+    return text
+
+
+def output_folder(text: str) -> str:
+    """A folder to write into: an existing writable folder, or one that can be created there."""
+    if os.path.exists(text) and not os.path.isdir(text):
+        raise argparse.ArgumentTypeError(f'{text!r} is a file, not a folder')
+    _check_writable(text if os.path.isdir(text) else _existing_parent(text), text)
+    return text
+
+
+def output_file(text: str) -> str:
+    """A file to write: not a folder, in a folder that exists or can be created, writable."""
+    if os.path.isdir(text):
+        raise argparse.ArgumentTypeError(f'{text!r} is a folder, not a file')
+    _check_writable(_existing_parent(os.path.dirname(os.path.abspath(text))), text)
+    return text
+
+
+def _existing_parent(path: str) -> str:
+    path = os.path.abspath(path)
+    while not os.path.exists(path):
+        path = os.path.dirname(path)
+    return path
+
+
+def _check_writable(folder: str, text: str) -> None:
+    if not os.path.isdir(folder):
+        raise argparse.ArgumentTypeError(f'cannot create {text!r}: {folder!r} is a file')
+    try:  # Writing tells what permission bits do not (a read-only file system, /proc, root's access).
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as e:
+        raise argparse.ArgumentTypeError(f'cannot write {text!r}: {folder!r} is not writable ({e.strerror})'
+                                         ) from None
 
 
 def parse_overrides(pairs, flag: str = '--set') -> dict:
@@ -39,9 +126,9 @@ def add_regions_argument(parser) -> None:
 
 
 def add_checkpoint_arguments(parser) -> None:
-    parser.add_argument('--selector-checkpoint', default=None,
+    parser.add_argument('--selector-checkpoint', default=None, type=existing_file,
                         help="a train_selector DQN checkpoint for the root (default: the root's rule)")
-    parser.add_argument('--grasp-checkpoint', default=None,
+    parser.add_argument('--grasp-checkpoint', default=None, type=existing_file,
                         help="multilevel: a train_selector DQN checkpoint for Grasp (default: its rule)")
 
 

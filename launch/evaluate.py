@@ -21,9 +21,9 @@ from launch import common
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     common.add_deployed_network_arguments(parser)
-    parser.add_argument('--episodes', type=int, default=100)
-    parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument('--json', default=None)
+    parser.add_argument('--episodes', type=common.count, default=100)
+    parser.add_argument('--seed', type=common.seed, default=0)
+    parser.add_argument('--json', default=None, type=common.output_file)
     parser.add_argument('--no-progress', action='store_true')
     args = parser.parse_args(argv)
     if args.episodes <= 0:

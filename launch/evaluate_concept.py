@@ -19,10 +19,10 @@ import tasks
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--concept', choices=concept_training.TRAINABLE, required=True)
-    parser.add_argument('--checkpoint', required=True)
-    parser.add_argument('--episodes', type=int, default=100)
-    parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument('--json', default=None)
+    parser.add_argument('--checkpoint', required=True, type=common.existing_file)
+    parser.add_argument('--episodes', type=common.count, default=100)
+    parser.add_argument('--seed', type=common.seed, default=0)
+    parser.add_argument('--json', default=None, type=common.output_file)
     parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                         help='override a field of the task config (repeatable), as in training')
     args = parser.parse_args(argv)

@@ -39,14 +39,14 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--concept', choices=learned.CONTROL_CONCEPTS, required=True)
     common.add_network_arguments(parser, concepts_default='learned')
-    parser.add_argument('--episodes', type=int, default=300, help='network episodes')
-    parser.add_argument('--task-episodes', type=int, default=200, help="resets of the concept's task")
-    parser.add_argument('--seed', type=int, default=2000)
+    parser.add_argument('--episodes', type=common.count, default=300, help='network episodes')
+    parser.add_argument('--task-episodes', type=common.count, default=200, help="resets of the concept's task")
+    parser.add_argument('--seed', type=common.seed, default=2000)
     parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                         help="override a field of the concept's task config (repeatable)")
     common.add_checkpoint_arguments(parser)
-    parser.add_argument('--json', default=None)
-    parser.add_argument('--save-starts', default=None, metavar='FILE.npz',
+    parser.add_argument('--json', default=None, type=common.output_file)
+    parser.add_argument('--save-starts', default=None, type=common.output_file, metavar='FILE.npz',
                         help="write the physics state at each of the network's activations of --concept")
     return parser
 

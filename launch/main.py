@@ -98,11 +98,11 @@ def _record(args, concepts, out, policies):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--out', default='outputs')
+    parser.add_argument('--out', type=common.output_folder, default='outputs')
     parser.add_argument('--concepts', choices=('scripted', 'learned', 'mixed'), default=None)
-    parser.add_argument('--max-env-steps', type=int, default=22_000)
-    parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument('--bench-steps', type=int, default=3000)
+    parser.add_argument('--max-env-steps', type=common.count, default=22_000)
+    parser.add_argument('--seed', type=common.seed, default=0)
+    parser.add_argument('--bench-steps', type=common.count, default=3000)
     args = parser.parse_args(argv)
     concepts, out = args.concepts or _default_concepts(), args.out
     grasp, root = _train_selectors(args, concepts, out)

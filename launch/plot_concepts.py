@@ -19,6 +19,7 @@ import warnings
 import numpy as np
 
 from cnrl_suite.training import runs as runs_lib
+from launch import common
 
 
 def load_runs(patterns):
@@ -103,7 +104,7 @@ def _plot(runs, out: str, label) -> None:
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--runs', nargs='+', required=True, help='run directories or glob patterns')
-    parser.add_argument('--out', required=True, help='the PNG to write')
+    parser.add_argument('--out', type=common.output_file, required=True, help='the PNG to write')
     parser.add_argument('--label', default=None)
     parser.add_argument('--mean-from', type=int, default=None,
                         help='samples from which to average the training evaluations (default: 70%% of '

@@ -98,7 +98,7 @@ def summarize(runs) -> dict:
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--runs', nargs='+', required=True, help='run directories or glob patterns')
-    parser.add_argument('--out', required=True)
+    parser.add_argument('--out', type=common.output_folder, required=True)
     parser.add_argument('--label', default=None)
     args = parser.parse_args(argv)
     runs = load_runs(args.runs)

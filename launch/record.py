@@ -25,18 +25,14 @@ from launch import common
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     common.add_deployed_network_arguments(parser)
-    parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument('--episodes', type=int, default=1)
-    parser.add_argument('--episode', type=int, default=0,
+    parser.add_argument('--seed', type=common.seed, default=0)
+    parser.add_argument('--episodes', type=common.count, default=1)
+    parser.add_argument('--episode', type=common.non_negative, default=0,
                         help='the first episode to record, counting from 0 (those before it run unrecorded)')
-    parser.add_argument('--out', required=True, help='the .rrd file to write')
+    parser.add_argument('--out', type=common.output_file, required=True, help='the .rrd file to write')
     parser.add_argument('--spawn', action='store_true', help='also spawn the rerun viewer')
     parser.add_argument('--serve', action='store_true', help='also serve the recording over gRPC')
     args = parser.parse_args(argv)
-    if args.episodes <= 0:
-        parser.error('--episodes must be positive')
-    if args.episode < 0:
-        parser.error('--episode must be 0 or more')
     network = common.network_from_arguments(parser, args)
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     _, summaries = timeline.record_episodes(

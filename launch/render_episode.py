@@ -27,16 +27,14 @@ def _size(text: str):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     common.add_deployed_network_arguments(parser, concepts_default='learned')
-    parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument('--episode', type=int, default=0,
+    parser.add_argument('--seed', type=common.seed, default=0)
+    parser.add_argument('--episode', type=common.non_negative, default=0,
                         help='the episode to render, counting from 0 (those before it run unrendered)')
-    parser.add_argument('--out', required=True, help='the .mp4 or .gif file to write')
+    parser.add_argument('--out', type=common.output_file, required=True, help='the .mp4 or .gif file to write')
     parser.add_argument('--camera', choices=('front', 'side'), default='front')
     parser.add_argument('--size', type=_size, default=(320, 240), help='WIDTHxHEIGHT in pixels')
-    parser.add_argument('--every', type=int, default=1, help='render every this many steps')
+    parser.add_argument('--every', type=common.count, default=1, help='render every this many steps')
     args = parser.parse_args(argv)
-    if args.episode < 0 or args.every <= 0:
-        parser.error('--episode must be 0 or more and --every positive')
     if os.path.splitext(args.out)[1].lower() not in ('.mp4', '.gif'):
         parser.error(f'--out must be an .mp4 or a .gif file, got {args.out!r}')
     network = common.network_from_arguments(parser, args)

@@ -9,12 +9,13 @@ the environment says otherwise.
 import argparse
 
 from cnrl_suite import rendering
+from launch import common
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--out', default='outputs/frames')
-    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--out', type=common.output_folder, default='outputs/frames')
+    parser.add_argument('--seed', type=common.seed, default=0)
     args = parser.parse_args(argv)
     for path in rendering.render_start_frames(args.out, args.seed):
         print(path)

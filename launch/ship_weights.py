@@ -16,16 +16,17 @@ import argparse
 import os
 
 from cnrl_suite.training import shipping
+from launch import common
 from tasks.shared import assets
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--run', required=True, help='a train_concept output folder')
+    parser.add_argument('--run', required=True, type=common.existing_folder, help='a train_concept output folder')
     parser.add_argument('--checkpoint', choices=('last', 'best'), default='last')
-    parser.add_argument('--episodes', type=int, default=100)
-    parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument('--dest', default=os.path.join(assets.ASSETS_DIR, 'weights'))
+    parser.add_argument('--episodes', type=common.count, default=100)
+    parser.add_argument('--seed', type=common.seed, default=0)
+    parser.add_argument('--dest', type=common.output_folder, default=os.path.join(assets.ASSETS_DIR, 'weights'))
     args = parser.parse_args(argv)
     try:
         provenance = shipping.ship_concept(args.run, args.dest, args.checkpoint, args.episodes, args.seed)

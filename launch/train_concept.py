@@ -43,19 +43,19 @@ from tasks.shared import configs
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--concept', choices=concept_training.TRAINABLE, required=True)
-    parser.add_argument('--steps', type=int, required=True, help='environment steps to train for')
-    parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument('--out', required=True)
-    parser.add_argument('--workers', type=int, default=None, help='rollout processes (default: cores)')
-    parser.add_argument('--eval-every', type=int, default=25, help='updates between evaluations')
-    parser.add_argument('--eval-episodes', type=int, default=20)
+    parser.add_argument('--steps', type=common.count, required=True, help='environment steps to train for')
+    parser.add_argument('--seed', type=common.seed, default=0)
+    parser.add_argument('--out', type=common.output_folder, required=True)
+    parser.add_argument('--workers', type=common.non_negative, default=None, help='rollout processes (default: cores)')
+    parser.add_argument('--eval-every', type=common.count, default=25, help='updates between evaluations')
+    parser.add_argument('--eval-episodes', type=common.count, default=20)
     parser.add_argument('--target-success', type=float, default=None,
                         help='stop once an evaluation reaches this success rate')
     parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                         help='override a field of the task config (repeatable)')
     parser.add_argument('--trpo', action='append', default=[], metavar='KEY=VALUE',
                         help='override a TRPOConfig field (repeatable), e.g. initial_log_std=-1.0')
-    parser.add_argument('--init-from', default=None, metavar='CHECKPOINT',
+    parser.add_argument('--init-from', default=None, type=common.existing_file, metavar='CHECKPOINT',
                         help="fine-tune: start from this TRPO checkpoint's policy, value function and "
                              'normalizer (its TRPO config, changed by --trpo); --steps counts new samples')
     parser.add_argument('--replay-failed-starts', type=float, default=0.0, metavar='SHARE',

@@ -50,13 +50,13 @@ from tasks.shared import configs
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     common.add_network_arguments(parser)
-    parser.add_argument('--max-env-steps', type=int, default=22_000)
-    parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument('--out', required=True)
-    parser.add_argument('--json', default=None, help='results JSON (default OUT/result.json)')
-    parser.add_argument('--eval-every', type=int, default=selector_training.EVAL_EVERY_EPISODES,
+    parser.add_argument('--max-env-steps', type=common.count, default=22_000)
+    parser.add_argument('--seed', type=common.seed, default=0)
+    parser.add_argument('--out', type=common.output_folder, required=True)
+    parser.add_argument('--json', default=None, type=common.output_file, help='results JSON (default OUT/result.json)')
+    parser.add_argument('--eval-every', type=common.count, default=selector_training.EVAL_EVERY_EPISODES,
                         help='training episodes')
-    parser.add_argument('--eval-episodes', type=int, default=selector_training.EVAL_EPISODES)
+    parser.add_argument('--eval-episodes', type=common.count, default=selector_training.EVAL_EPISODES)
     parser.add_argument('--invalid-child', choices=('mask', 'noop'), default='noop',
                         help="in training, let children outside their validity region be chosen and "
                              "answer with one no-op step (the paper's variant, the default), or mask "
@@ -78,7 +78,7 @@ def _parser() -> argparse.ArgumentParser:
                         help=f'the selector to train (default the root, {library.ROOT}; in the '
                              f'multilevel network also {library.GRASP}); the others act by their rules '
                              'or checkpoints')
-    parser.add_argument('--grasp-checkpoint', default=None,
+    parser.add_argument('--grasp-checkpoint', default=None, type=common.existing_file,
                         help='multilevel, training the root: a trained Grasp selector (train_selector '
                              '--selector grasp), frozen, as the paper trained each selector after its '
                              'children')

@@ -14,6 +14,8 @@ if (sys.platform.startswith('linux') and 'MUJOCO_GL' not in os.environ
 
 from typing import Callable, NamedTuple, Type
 
+import numpy as np
+
 from tasks import grasp_and_stack
 from tasks import lift
 from tasks import orient
@@ -70,7 +72,9 @@ def load(name: str, seed=None, **overrides) -> environment.FastEnvironment:
 
     Args:
       name: one of `TASKS`.
-      seed: an int seed, a `np.random.RandomState`, or None for a random seed.
+      seed: an int seed in [0, 2**32), a `np.random.RandomState`, or None for a random seed.
       **overrides: fields of the task's config to change, e.g. `lift_height=0.08`.
     """
+    if seed is not None and not isinstance(seed, np.random.RandomState):
+        seed = configs.check_seed(seed)
     return environment.FastEnvironment(make_task(name, **overrides), random_state=seed)

@@ -13,6 +13,7 @@ import numpy as np
 from tasks import lift
 from tasks import orient
 from tasks.shared import concept
+from tasks.shared import configs
 from tasks.shared import constants
 from tasks.shared import geometry
 
@@ -25,6 +26,12 @@ class GraspConfig:
     w_theta: float = 0.1
     hand_distance_max: float = 0.25  # Pinch point to prism beyond which Grasp's region ends. Choice.
     tip_limit: float = orient.OrientConfig().tip_limit
+
+    FIELD_BOUNDS = dict(step_limit=configs.COUNT, b_lift=configs.POSITIVE, w_theta=configs.NON_NEGATIVE,
+                        hand_distance_max=configs.POSITIVE, tip_limit=configs.DEGREES)
+
+    def __post_init__(self):
+        configs.check_fields(self)
 
 
 class GraspConcept(concept.ConceptDefinition):

@@ -7,6 +7,7 @@ so a concept network can compute each child concept's own state from it.
 
 import collections
 import dataclasses
+from typing import Tuple
 
 import numpy as np
 
@@ -14,6 +15,7 @@ from tasks import lift
 from tasks import orient
 from tasks import stack
 from tasks.shared import concept
+from tasks.shared import configs
 from tasks.shared import constants
 from tasks.shared import geometry
 from tasks.shared import initializers
@@ -39,10 +41,17 @@ class GraspAndStackConfig:
     # and 5 mm more lets the arm settle.
     stage_tolerance: float = 0.025
     workspace_radius: float = 0.35  # Prism xy distance from the arm's workspace centre that fails it.
-    start_pinch_pos: tuple = (0.0, 0.15, 0.25)  # Centre of the pinch point's start area, in metres.
+    start_pinch_pos: Tuple[float, float, float] = (0.0, 0.15, 0.25)  # Centre of the pinch point's start area, in metres.
     start_range: float = 0.05  # Half-width of the start area in x, y and z, in metres. Choice.
 
+    FIELD_BOUNDS = dict(
+        step_limit=configs.COUNT, w_stage1=configs.NON_NEGATIVE, w_grasp=configs.NON_NEGATIVE,
+        w_stage2=configs.NON_NEGATIVE, w_stack=configs.POSITIVE, stage1_height=configs.POSITIVE,
+        stage2_height=configs.POSITIVE, stage_tolerance=configs.POSITIVE, workspace_radius=configs.POSITIVE,
+        start_pinch_pos=configs.ANY_FINITE, start_range=configs.NON_NEGATIVE)
+
     def __post_init__(self):
+        configs.check_fields(self)
         if not self.w_stage1 < self.w_grasp < self.w_stage2 < self.w_stack:
             raise ValueError('stage weights must increase: w_stage1 < w_grasp < w_stage2 < w_stack')
         if not self.w_stack > self.step_limit * self.w_stage2:

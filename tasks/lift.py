@@ -14,6 +14,7 @@ import numpy as np
 
 from tasks import orient
 from tasks.shared import concept
+from tasks.shared import configs
 from tasks.shared import constants
 from tasks.shared import geometry
 from tasks.shared import initializers
@@ -94,11 +95,24 @@ class LiftConfig:
     recorded_starts: Optional[Union[str, Tuple[str, ...]]] = None
     recorded_start_share: float = 0.5
 
+    FIELD_BOUNDS = dict(
+        step_limit=configs.COUNT, alpha_p=configs.POSITIVE, alpha_h=configs.POSITIVE, w_p=configs.NON_NEGATIVE,
+        w_h=configs.NON_NEGATIVE, bonus=configs.POSITIVE, p_max=configs.POSITIVE,
+        pinch_threshold=configs.POSITIVE, pinch_grip_width=configs.NON_NEGATIVE,
+        centring_range=configs.NON_NEGATIVE, touch_weight=configs.UNIT_INTERVAL,
+        missed_grasp_pinch=configs.NON_NEGATIVE, hand_below_prism=configs.POSITIVE, tip_limit=configs.DEGREES,
+        lift_height=configs.POSITIVE, cylinder_radius=configs.POSITIVE, hand_distance_max=configs.POSITIVE,
+        start_radius=configs.NON_NEGATIVE, start_yaw_range=configs.between(0.0, np.pi),
+        start_tilt=configs.between(0.0, np.pi / 2), start_joint_speed=configs.NON_NEGATIVE,
+        start_yaw_edge_share=configs.UNIT_INTERVAL, start_yaw_edge_fraction=configs.UNIT_INTERVAL,
+        recorded_start_share=configs.UNIT_INTERVAL)
+
     def __post_init__(self):
+        configs.check_fields(self)
+        if not self.pinch_grip_width < self.p_max:
+            raise ValueError(f'`pinch_grip_width` = {self.pinch_grip_width} must be below `p_max` = '
+                             f'{self.p_max}, the open hand\'s fingertip distance')
         concept.check_bonus('bonus', self.bonus, self.w_p + self.w_h, self.step_limit)
-        concept.check_positive_or_off(self, 'hand_below_prism', 'tip_limit')
-        concept.check_in_unit_interval(self, 'start_yaw_edge_share', 'start_yaw_edge_fraction',
-                                       'recorded_start_share')
 
 
 class LiftConcept(concept.ConceptDefinition):

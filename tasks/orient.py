@@ -7,11 +7,12 @@ open).
 
 import collections
 import dataclasses
-from typing import Optional
+from typing import Optional, Tuple
 
 import numpy as np
 
 from tasks.shared import concept
+from tasks.shared import configs
 from tasks.shared import constants
 from tasks.shared import geometry
 from tasks.shared import initializers
@@ -25,7 +26,7 @@ class OrientConfig:
     pre_grasp_height: float = 0.015  # Paper: the goal is 1.5 cm above the prism's centre, in metres.
     # Prism axes the finger line may align with. Ours is 8 x 3 x 3 cm, not symmetric in x and y, so only
     # y (across the 3 cm width) gives a grasp; the paper's symmetric prism used ('x', 'y').
-    grasp_axes: tuple = ('y',)
+    grasp_axes: Tuple[str, ...] = ('y',)
     alpha_theta: float = 0.4  # Paper: sharpness of the angular shaping.
     alpha_d: float = 0.4  # Paper gives none; the same sharpness as the angle.
     w_theta: float = 0.5  # Choice: angle and distance weigh equally, best shaped reward 1.
@@ -59,9 +60,18 @@ class OrientConfig:
     # which way to turn the wrist; a policy must work that out from the joint angles and the quaternion.
     signed_finger_line: bool = False
 
+    FIELD_BOUNDS = dict(
+        step_limit=configs.COUNT, pre_grasp_height=configs.NON_NEGATIVE, grasp_axes=configs.one_of('x', 'y', 'z'),
+        alpha_theta=configs.POSITIVE, alpha_d=configs.POSITIVE, w_theta=configs.NON_NEGATIVE,
+        w_d=configs.NON_NEGATIVE, bonus=configs.POSITIVE, distance_tolerance=configs.POSITIVE,
+        angle_tolerance=configs.DEGREES, d_max=configs.POSITIVE, turn_away_margin=configs.DEGREES,
+        misaligned_height=configs.POSITIVE, misaligned_angle=configs.DEGREES, tip_limit=configs.DEGREES,
+        start_height=configs.POSITIVE, start_range=configs.NON_NEGATIVE,
+        start_yaw_range=configs.between(0.0, np.pi), start_joint_speed=configs.NON_NEGATIVE)
+
     def __post_init__(self):
+        configs.check_fields(self)
         geometry.axis_indices(self.grasp_axes)
-        concept.check_positive_or_off(self, 'turn_away_margin', 'misaligned_height')
         concept.check_bonus('bonus', self.bonus, self.w_theta + self.w_d, self.step_limit)
 
 

@@ -13,6 +13,7 @@ import mujoco
 import numpy as np
 
 from tasks.shared import concept
+from tasks.shared import configs
 from tasks.shared import constants
 from tasks.shared import geometry
 from tasks.shared import initializers
@@ -30,7 +31,7 @@ class StackConfig:
     w_theta: float = 0.5  # Choice: best shaped reward 1.
     w_d: float = 0.5
     bonus: float = 50.0  # Choice: exceeds (step_limit + 1) / 2 = 25.5.
-    grasp_axes: tuple = ('x', 'y')  # The cube is symmetric in x and y: the paper's formula as written.
+    grasp_axes: Tuple[str, ...] = ('x', 'y')  # The cube is symmetric in x and y: the paper's formula as written.
     distance_tolerance: float = 0.01  # eps_d: prism bottom to cube top, in metres. Choice.
     angle_tolerance: float = 10.0  # eps_theta, in degrees. Choice.
     d_max: float = 0.25  # Prism bottom to cube top beyond which the episode ends, in metres. Choice.
@@ -55,7 +56,7 @@ class StackConfig:
     # at the extremes). `python -m launch.handoffs --concept stack` compares these starts with the
     # network's hand-offs (starts widened to cover them all: docs/experiments.md).
     num_grasps: int = 4  # Grasps formed at the first reset, pinch points spread over grasp_heights.
-    grasp_heights: tuple = (0.0, 0.015)  # Pinch point above the prism's centre when closing, metres.
+    grasp_heights: Tuple[float, ...] = (0.0, 0.015)  # Pinch point above the prism's centre when closing, metres.
     grasp_slide_range: float = 0.006  # Prism slid along its long axis in the grip, +-metres.
     grasp_drop_range: float = 0.012  # Prism slid away from the palm in the grip, up to metres.
     grasp_pivot_range: float = np.radians(30.0)  # Prism turned about the finger line, +-rad.
@@ -70,11 +71,25 @@ class StackConfig:
     # it changed: docs/results.md, "What Stack does when it fails").
     signed_finger_line: bool = False
 
+    FIELD_BOUNDS = dict(
+        step_limit=configs.COUNT, alpha_theta=configs.POSITIVE, alpha_d=configs.POSITIVE,
+        w_theta=configs.NON_NEGATIVE, w_d=configs.NON_NEGATIVE, bonus=configs.POSITIVE,
+        grasp_axes=configs.one_of('x', 'y', 'z'), distance_tolerance=configs.POSITIVE,
+        angle_tolerance=configs.DEGREES, d_max=configs.POSITIVE, misaligned_height=configs.POSITIVE,
+        misaligned_offset=configs.NON_NEGATIVE, misaligned_angle=configs.DEGREES,
+        finger_close_command=configs.between(-constants.FINGER_VELOCITY_LIMIT, constants.FINGER_VELOCITY_LIMIT),
+        start_height=configs.POSITIVE, start_range=configs.NON_NEGATIVE,
+        start_yaw_range=configs.between(0.0, np.pi), start_tilt=configs.between(0.0, np.pi / 2),
+        start_joint_speed=configs.NON_NEGATIVE, num_grasps=configs.COUNT, grasp_heights=configs.between(-0.03, 0.03),
+        grasp_slide_range=configs.NON_NEGATIVE, grasp_drop_range=configs.NON_NEGATIVE,
+        grasp_pivot_range=configs.between(0.0, np.pi), recorded_start_share=configs.UNIT_INTERVAL)
+
     def __post_init__(self):
+        configs.check_fields(self)
+        if not self.grasp_heights:
+            raise ValueError('`grasp_heights` must hold at least one height, got ()')
         geometry.axis_indices(self.grasp_axes)
         concept.check_bonus('bonus', self.bonus, self.w_theta + self.w_d, self.step_limit)
-        concept.check_positive_or_off(self, 'misaligned_height')
-        concept.check_in_unit_interval(self, 'recorded_start_share')
 
 
 class StackConcept(concept.ConceptDefinition):

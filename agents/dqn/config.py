@@ -9,6 +9,8 @@ gamma of 0.98, and a learning rate of 5e-4". The rest are Baselines' defaults, n
 import dataclasses
 from typing import Tuple
 
+from tasks.shared import configs
+
 
 @dataclasses.dataclass(frozen=True)
 class DQNConfig:
@@ -56,19 +58,19 @@ class DQNConfig:
     # Keep the replay buffer in checkpoints so a killed run resumes exactly.
     checkpoint_replay: bool = True
 
+    FIELD_BOUNDS = dict(
+        learning_rate=configs.POSITIVE, adam_epsilon=configs.POSITIVE, batch_size=configs.COUNT,
+        replay_capacity=configs.COUNT, learning_starts=configs.at_least(0),
+        epsilon_initial=configs.UNIT_INTERVAL, epsilon_final=configs.UNIT_INTERVAL,
+        epsilon_decay_steps=configs.at_least(0), evaluation_epsilon=configs.UNIT_INTERVAL,
+        discount=configs.UNIT_INTERVAL, train_freq=configs.COUNT, gradient_steps=configs.COUNT,
+        target_update_period=configs.COUNT, huber_delta=configs.POSITIVE, grad_norm_clip=configs.POSITIVE,
+        hidden_sizes=configs.COUNT)
+
     def __post_init__(self):
-        for name in ('learning_rate', 'batch_size', 'replay_capacity', 'train_freq', 'gradient_steps',
-                     'target_update_period', 'huber_delta', 'grad_norm_clip'):
-            if not getattr(self, name) > 0:
-                raise ValueError(f'`{name}` must be positive, got {getattr(self, name)!r}')
-        for name in ('learning_starts', 'epsilon_decay_steps'):
-            if getattr(self, name) < 0:
-                raise ValueError(f'`{name}` must be >= 0, got {getattr(self, name)!r}')
-        for name in ('epsilon_initial', 'epsilon_final', 'evaluation_epsilon', 'discount'):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f'`{name}` must be in [0, 1], got {getattr(self, name)!r}')
-        if not self.hidden_sizes or any(h <= 0 for h in self.hidden_sizes):
-            raise ValueError(f'`hidden_sizes` must be positive sizes, got {self.hidden_sizes!r}')
+        configs.check_fields(self)
+        if not self.hidden_sizes:
+            raise ValueError('`hidden_sizes` must hold at least one layer size, got ()')
 
     def epsilon(self, step: int) -> float:
         """Baselines' `LinearSchedule` value after `step` environment steps."""

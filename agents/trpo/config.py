@@ -11,6 +11,8 @@ import dataclasses
 import os
 from typing import Tuple
 
+from tasks.shared import configs
+
 
 @dataclasses.dataclass(frozen=True)
 class TRPOConfig:
@@ -63,25 +65,20 @@ class TRPOConfig:
     # Rollout worker processes; 0 or 1 steps the environment in this process.
     num_workers: int = dataclasses.field(default_factory=lambda: os.cpu_count() or 1)
 
+    FIELD_BOUNDS = dict(
+        max_kl=configs.POSITIVE, discount=configs.UNIT_INTERVAL, gae_lambda=configs.UNIT_INTERVAL,
+        timesteps_per_batch=configs.COUNT, cg_iters=configs.COUNT, cg_damping=configs.NON_NEGATIVE,
+        fisher_subsample=configs.COUNT, line_search_steps=configs.COUNT,
+        line_search_kl_factor=configs.POSITIVE, entropy_coeff=configs.NON_NEGATIVE,
+        value_learning_rate=configs.POSITIVE, value_epochs=configs.COUNT, value_minibatch_size=configs.COUNT,
+        initial_log_std=configs.between(-20.0, 2.0), value_time_limit=configs.at_least(0),
+        hidden_sizes=configs.COUNT, num_workers=configs.at_least(0))
+
     def __post_init__(self):
-        positive = ('max_kl', 'timesteps_per_batch', 'cg_iters', 'fisher_subsample',
-                    'line_search_steps', 'line_search_kl_factor', 'value_learning_rate',
-                    'value_epochs', 'value_minibatch_size')
-        for name in positive:
-            if not getattr(self, name) > 0:
-                raise ValueError(f'`{name}` must be positive, got {getattr(self, name)!r}')
-        for name in ('discount', 'gae_lambda'):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f'`{name}` must be in [0, 1], got {getattr(self, name)!r}')
-        if self.cg_damping < 0:
-            raise ValueError(f'`cg_damping` must be >= 0, got {self.cg_damping!r}')
-        if self.value_time_limit < 0:
-            raise ValueError(f'`value_time_limit` must be >= 0, got {self.value_time_limit!r}')
-        if self.num_workers < 0:
-            raise ValueError(f'`num_workers` must be >= 0, got {self.num_workers!r}')
+        configs.check_fields(self)
         if self.value_minibatch_size > self.timesteps_per_batch:
             raise ValueError(
                 f'`value_minibatch_size` ({self.value_minibatch_size}) exceeds '
                 f'`timesteps_per_batch` ({self.timesteps_per_batch})')
-        if not self.hidden_sizes or any(h <= 0 for h in self.hidden_sizes):
-            raise ValueError(f'`hidden_sizes` must be positive sizes, got {self.hidden_sizes!r}')
+        if not self.hidden_sizes:
+            raise ValueError('`hidden_sizes` must hold at least one layer size, got ()')

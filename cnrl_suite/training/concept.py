@@ -27,7 +27,7 @@ from cnrl_suite import progress as progress_bars
 from cnrl_suite import seeding
 from cnrl_suite.training import runs
 import tasks
-from tasks.shared import concept as concept_module
+from tasks.shared import configs
 from tasks.shared import start_replay
 
 # The network's control concepts, and the full task: the monolithic baseline.
@@ -55,12 +55,13 @@ class ConceptTrainingConfig:
     # Share of training resets that replay a start whose episode failed (`tasks.shared.start_replay`).
     replay_failed_starts: float = 0.0
 
+    FIELD_BOUNDS = dict(
+        concept=configs.one_of(*TRAINABLE), steps=configs.COUNT, workers=configs.at_least(0),
+        eval_every=configs.COUNT, eval_episodes=configs.COUNT, target_success=configs.UNIT_INTERVAL,
+        replay_failed_starts=configs.Bound(0.0, 1.0, high_open=True))
+
     def __post_init__(self):
-        if self.concept not in TRAINABLE:
-            raise ValueError(f'`concept` must be one of {", ".join(TRAINABLE)}; got {self.concept!r}')
-        concept_module.check_positive_integers(self, 'steps', 'eval_every', 'eval_episodes')
-        if not 0.0 <= self.replay_failed_starts < 1.0:
-            raise ValueError(f'`replay_failed_starts` must be in [0, 1), got {self.replay_failed_starts!r}')
+        configs.check_fields(self)
         tasks.make_config(self.concept, **self.task_overrides)  # Raises for unknown or bad fields.
 
     def base_trpo_config(self) -> trpo_config.TRPOConfig:

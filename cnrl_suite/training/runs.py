@@ -95,13 +95,15 @@ class ResumableRun:
     """A training run's folder.
 
     Args:
-      directory: the run's folder (created if missing).
+      directory: the run's folder, created at the first `save` (a run that fails before it leaves no
+        folder behind).
       settings: what defines the run (JSON-serializable); a resume must match them.
       checkpoint_name: the agent checkpoint's file name in `directory`.
     """
 
     def __init__(self, directory: str, settings: dict, checkpoint_name: str):
-        os.makedirs(directory, exist_ok=True)
+        if os.path.exists(directory) and not os.path.isdir(directory):
+            raise ValueError(f'{directory} is a file, not a run folder')
         self.directory = directory
         self.settings = settings
         self.checkpoint = self.path(checkpoint_name)
@@ -127,6 +129,7 @@ class ResumableRun:
     def save(self, agent, progress: dict, tables: Mapping[str, List[dict]], also=()) -> None:
         """Checkpoints `agent` (and into each file name in `also`), then `progress` and the CSV `tables`
         ({file name: rows}): the checkpoint first, so that progress never names a state not on disk."""
+        os.makedirs(self.directory, exist_ok=True)
         agent.save(self.checkpoint)
         for name in also:
             agent.save(self.path(name))

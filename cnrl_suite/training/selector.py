@@ -31,7 +31,7 @@ from cnrl_suite import library
 from cnrl_suite import seeding
 from cnrl_suite.training import runs
 import tasks
-from tasks.shared import concept as concept_module
+from tasks.shared import configs
 
 EVAL_EVERY_EPISODES = 50  # Paper: ten test episodes for every 50 training episodes.
 EVAL_EPISODES = 10
@@ -71,17 +71,15 @@ class SelectorTrainingConfig:
     # each selector after its children); None leaves Grasp its rule.
     grasp_checkpoint: Optional[str] = None
 
+    FIELD_BOUNDS = dict(
+        network=configs.one_of(*library.NETWORKS), concepts=configs.one_of(*library.CONCEPT_SOURCES),
+        max_env_steps=configs.COUNT, invalid_child=configs.one_of(*_MODES),
+        invalid_choice_penalty=configs.NON_NEGATIVE, eval_invalid_child=configs.one_of(*_MODES),
+        regions=configs.one_of(*library.REGIONS), eval_every=configs.COUNT, eval_episodes=configs.COUNT)
+
     def __post_init__(self):
-        for name, valid in (('network', library.NETWORKS), ('concepts', library.CONCEPT_SOURCES),
-                            ('invalid_child', _MODES), ('eval_invalid_child', _MODES),
-                            ('regions', library.REGIONS)):
-            if getattr(self, name) not in valid:
-                raise ValueError(f'`{name}` must be one of {", ".join(valid)}; got {getattr(self, name)!r}')
+        configs.check_fields(self)
         library.policy_keyword(self.network, self.selector)  # Raises for a selector the network lacks.
-        concept_module.check_positive_integers(self, 'max_env_steps', 'eval_every', 'eval_episodes')
-        if not self.invalid_choice_penalty >= 0:
-            raise ValueError('`invalid_choice_penalty` must be 0 or more, got '
-                             f'{self.invalid_choice_penalty!r}')
         if self.grasp_checkpoint and self.selector == library.GRASP:
             raise ValueError('`grasp_checkpoint` gives a trained Grasp to the root; it cannot also be '
                              'the selector being trained')

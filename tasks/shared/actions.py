@@ -13,7 +13,10 @@ def validate_action(action, spec: specs.BoundedArray) -> np.ndarray:
     `np.clip(action, spec.minimum, spec.maximum)` if that is what you mean), and MuJoCo's own ctrlrange
     clamp would hide it.
     """
-    action = np.asarray(action, dtype=np.float64)
+    action = np.asarray(action)
+    if action.dtype.kind not in 'fiu':  # Complex, bool, str or object: float64 would drop or fail.
+        raise ValueError(f'action must hold real numbers, got dtype {action.dtype} ({spec.name})')
+    action = action.astype(np.float64, copy=False)
     if action.shape != spec.shape:
         raise ValueError(f'action has shape {action.shape}, expected {spec.shape} ({spec.name})')
     # One pass for the common case: NaN fails both comparisons, so it lands in the checks below.

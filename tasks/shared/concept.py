@@ -162,31 +162,6 @@ class ConceptDefinition(abc.ABC):
         return None
 
 
-def check_in_unit_interval(config, *names: str):
-    """Raises unless each named field of `config` (a share of the resets, a fraction) is in [0, 1]."""
-    for name in names:
-        value = getattr(config, name)
-        if not 0.0 <= value <= 1.0:
-            raise ValueError(f'{name} must be in [0, 1], got {value}')
-
-
-def check_positive_or_off(config, *names: str):
-    """Raises unless each named field of `config` is positive or None (an optional terminal, off)."""
-    for name in names:
-        value = getattr(config, name)
-        if value is not None and not value > 0:
-            raise ValueError(f'`{name}` must be positive or None, got {value!r}')
-
-
-def check_positive_integers(config, *names: str):
-    """Raises unless each named field of `config` is a positive int (a count or a budget; not a bool,
-    and a plain int, as a run's settings are stored as JSON)."""
-    for name in names:
-        value = getattr(config, name)
-        if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-            raise ValueError(f'`{name}` must be a positive integer, got {value!r}')
-
-
 def check_bonus(name: str, bonus: float, best_shaped_reward: float, step_limit: int):
     """Raises unless `bonus` beats staying in the best shaped state for the rest of the episode.
 

@@ -96,6 +96,9 @@ class ConceptTask(composer.Task):
     def after_compile(self, physics, random_state):
         del random_state  # Unused.
         self._world.bind(physics)
+        check_model = getattr(self._start_state, 'check_model', None)
+        if check_model is not None:  # Recorded starts: refused now, not at the reset that draws one.
+            check_model(physics.model)
         initializers.set_props_apart_by_default(physics, self._world)
         self._observe(physics, begin=True)  # The observation updater reads shapes at compile time.
 

@@ -38,6 +38,7 @@ class FastEnvironment(composer.Environment):
         An unreachable draw is part of the start distribution, not an error: the redraws are counted in
         `start_redraws` rather than logged as composer does. The draws are the same as composer's.
         """
+        self._check_open()
         failed_attempts = 0
         while True:
             try:
@@ -47,6 +48,15 @@ class FastEnvironment(composer.Environment):
                 self.start_redraws += 1
                 if failed_attempts >= self._max_reset_attempts:
                     raise
+
+    def close(self):
+        """Frees the physics; closing again does nothing, and `reset` or `step` after it raises."""
+        if self._physics is not None:
+            super().close()
+
+    def _check_open(self):
+        if self._physics is None:
+            raise RuntimeError('this environment is closed; load the task again to run more episodes')
 
     def add_extra_hook(self, hook_name, hook_callable):
         super().add_extra_hook(hook_name, hook_callable)
@@ -89,6 +99,7 @@ class FastEnvironment(composer.Environment):
 
     def step(self, action):
         """Updates the environment using the action and returns a `TimeStep`."""
+        self._check_open()
         if self._reset_next_step:
             self._reset_next_step = False
             return self.reset()

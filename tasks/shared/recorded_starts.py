@@ -36,25 +36,33 @@ def _load(path: str) -> dict:
     """The arrays of one recorded-starts file, checked for format, completeness and finiteness."""
     path = assets.project_path(path)
     if not os.path.exists(path):
-        raise FileNotFoundError(f'recorded starts {path!r} do not exist; write them with '
+        raise ValueError(f'recorded starts {path!r} do not exist; write them with '
                                 '`python -m launch.handoffs --save-starts`')
+    if os.path.isdir(path):
+        raise ValueError(f'recorded starts {path!r} name a folder, not an npz file')
     try:
-        with np.load(path, allow_pickle=False) as data:
+        data = np.load(path, allow_pickle=False)
+        if not isinstance(data, np.lib.npyio.NpzFile):
+            raise ValueError('an .npy array, not an npz archive')
+        with data:
             stored = {name: data[name] for name in data.files}
-    except (OSError, ValueError) as e:
-        raise ValueError(f'recorded starts {path!r} are corrupt or not an npz file ({e})') from e
+    except Exception as e:  # zipfile.BadZipFile, EOFError, OSError, ValueError, ... from numpy.
+        raise ValueError(f'recorded starts {path!r} are corrupt or not an npz file '
+                         f'({type(e).__name__}: {e})') from e
     if str(stored.get('format', '')) != FORMAT:
         raise ValueError(f'{path!r} is not a recorded-starts file (format {stored.get("format")!r}, '
                          f'expected {FORMAT!r})')
     missing = [name for name in _ARRAYS if name not in stored]
     if missing:
         raise ValueError(f'recorded starts {path!r} lack arrays {missing}')
+    if any(stored[name].ndim != 2 for name in _ARRAYS):
+        raise ValueError(f'recorded starts {path!r} hold arrays that are not one state per row')
     counts = {stored[name].shape[0] for name in _ARRAYS}
     if len(counts) != 1 or not counts.pop():
         raise ValueError(f'recorded starts {path!r} hold no states or arrays of unequal length')
-    for name in ('qpos', 'qvel'):
-        if not np.all(np.isfinite(stored[name])):
-            raise ValueError(f'recorded starts {path!r} hold non-finite {name}')
+    for name in _ARRAYS:
+        if not np.issubdtype(stored[name].dtype, np.floating) or not np.all(np.isfinite(stored[name])):
+            raise ValueError(f'recorded starts {path!r} hold {name} that is not finite floats')
     try:
         stored['concept_weights'] = json.loads(str(stored.get('concept_weights', '{}')))
     except json.JSONDecodeError as e:
@@ -115,6 +123,7 @@ def or_parametric(initialize, paths, share: float):
             return
         initialize(physics, world, poser, random_state)
 
+    initialize_or_restore.check_model = recorded.check_model
     return initialize_or_restore
 
 

@@ -174,7 +174,7 @@ def test_gradient_steps_multiply_the_updates_per_training_step():
     environment_loop.EnvironmentLoop(env, agent).run(num_steps=61)
     expected_sgd = 3 * len([t for t in range(31, agent.num_steps + 1) if t % 2 == 0])
     assert int(agent.learner.state.num_sgd_steps) == expected_sgd
-    with pytest.raises(ValueError, match='`gradient_steps` must be positive'):
+    with pytest.raises(ValueError, match='`gradient_steps` must be >= 1'):
         dqn_config.DQNConfig(gradient_steps=0)
 
 

@@ -45,12 +45,12 @@ def test_a_run_folder_refuses_other_settings(tmp_path):
 
 
 @pytest.mark.parametrize('changes, message', [
-    (dict(eval_every=0), '`eval_every` must be a positive integer, got 0'),
-    (dict(eval_episodes=-2), '`eval_episodes` must be a positive integer, got -2'),
-    (dict(max_env_steps=2.5), '`max_env_steps` must be a positive integer, got 2.5'),
+    (dict(eval_every=0), '`eval_every` must be >= 1, got 0'),
+    (dict(eval_episodes=-2), '`eval_episodes` must be >= 1, got -2'),
+    (dict(max_env_steps=2.5), '`max_env_steps` must be an integer, got 2.5'),
     (dict(selector='grasp'), "the flat network has no selector 'grasp'"),
-    (dict(invalid_child='skip'), '`invalid_child` must be one of mask, noop'),
-    (dict(invalid_choice_penalty=float('nan')), '`invalid_choice_penalty` must be 0 or more'),
+    (dict(invalid_child='skip'), "`invalid_child` must be one of 'mask', 'noop', got 'skip'"),
+    (dict(invalid_choice_penalty=float('nan')), '`invalid_choice_penalty` must be a finite number, got nan'),
 ])
 def test_selector_training_configs_are_checked(changes, message):
     with pytest.raises(ValueError, match=re.escape(message)):
@@ -58,9 +58,9 @@ def test_selector_training_configs_are_checked(changes, message):
 
 
 @pytest.mark.parametrize('changes, message', [
-    (dict(concept='pour'), '`concept` must be one of orient, lift, stack, grasp_and_stack'),
-    (dict(steps=0), '`steps` must be a positive integer, got 0'),
-    (dict(eval_every=0), '`eval_every` must be a positive integer, got 0'),
+    (dict(concept='pour'), "`concept` must be one of 'orient', 'lift', 'stack', 'grasp_and_stack', got 'pour'"),
+    (dict(steps=0), '`steps` must be >= 1, got 0'),
+    (dict(eval_every=0), '`eval_every` must be >= 1, got 0'),
     (dict(replay_failed_starts=1.0), r'`replay_failed_starts` must be in \[0, 1\), got 1.0'),
     (dict(task_overrides={'alpha_hh': 1}), r"unknown LiftConfig fields \['alpha_hh'\]"),
 ])

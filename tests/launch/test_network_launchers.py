@@ -78,7 +78,7 @@ def test_record_refuses_a_negative_episode(tmp_path):
     result = subprocess.run(_command('launch.record', '--episode', '-1', '--out', str(tmp_path / 'x.rrd')),
                             cwd=_REPO, capture_output=True, text=True, timeout=600)
     assert result.returncode == 2
-    assert '--episode must be 0 or more' in result.stderr
+    assert 'argument --episode: must be 0 or more, got -1' in result.stderr
 
 
 def test_handoffs_compares_network_and_task_starts(tmp_path):
@@ -243,5 +243,6 @@ def test_handoffs_names_a_missing_selector_checkpoint(tmp_path):
     result = subprocess.run(_command('launch.handoffs', '--concept', 'stack', '--concepts', 'scripted',
                                      '--episodes', '1', '--selector-checkpoint', missing), cwd=_REPO,
                             capture_output=True, text=True, timeout=600)
-    assert result.returncode != 0
-    assert f"checkpoint '{missing}'" in result.stderr
+    assert result.returncode == 2
+    assert f"argument --selector-checkpoint: no file '{missing}'" in result.stderr
+    assert 'Traceback' not in result.stderr

@@ -47,7 +47,7 @@ def test_share_zero_keeps_the_parametric_starts(tmp_path, task):
 
 
 def test_a_missing_file_says_how_to_make_one(tmp_path):
-    with pytest.raises(FileNotFoundError, match='launch.handoffs --save-starts'):
+    with pytest.raises(ValueError, match='launch.handoffs --save-starts'):
         tasks.load('stack', recorded_starts=str(tmp_path / 'nope.npz'))
 
 
@@ -68,22 +68,21 @@ def test_an_npz_of_something_else_is_refused(tmp_path):
 def test_states_of_another_model_are_refused(tmp_path):
     path = tmp_path / 'other.npz'
     np.savez(path, **recorded_starts.to_arrays([(np.zeros(4), np.zeros(3), np.zeros(0))]))
-    env = tasks.load('stack', seed=0, recorded_starts=str(path), recorded_start_share=1.0)
     with pytest.raises(ValueError, match='qpos of size 4, this model 23: they were recorded in another'):
-        env.reset()
+        tasks.load('stack', seed=0, recorded_starts=str(path), recorded_start_share=1.0)
 
 
 def test_non_finite_states_are_refused(tmp_path):
     path = tmp_path / 'nan.npz'
     np.savez(path, **recorded_starts.to_arrays([(np.full(4, np.nan), np.zeros(3), np.zeros(0))]))
-    with pytest.raises(ValueError, match='non-finite qpos'):
+    with pytest.raises(ValueError, match='hold qpos that is not finite floats'):
         recorded_starts.RecordedStarts(str(path))
 
 
 def test_share_outside_the_unit_interval_is_refused():
-    with pytest.raises(ValueError, match=r'recorded_start_share must be in \[0, 1\], got 1.5'):
+    with pytest.raises(ValueError, match=r'`recorded_start_share` must be in \[0, 1\], got 1.5'):
         tasks.make_config('stack', recorded_start_share=1.5)
-    with pytest.raises(ValueError, match=r'recorded_start_share must be in \[0, 1\], got -0.1'):
+    with pytest.raises(ValueError, match=r'`recorded_start_share` must be in \[0, 1\], got -0.1'):
         tasks.make_config('lift', recorded_start_share=-0.1)
 
 
@@ -128,5 +127,5 @@ def test_shipped_relative_paths_load_from_any_folder(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # Shipped provenance names 'assets/starts/...' from the project's folder.
     starts = recorded_starts.RecordedStarts('assets/starts/stack_handoffs.npz')
     assert len(starts) > 0
-    with pytest.raises(FileNotFoundError, match="recorded starts 'assets/starts/none.npz' do not exist"):
+    with pytest.raises(ValueError, match="recorded starts 'assets/starts/none.npz' do not exist"):
         recorded_starts.RecordedStarts('assets/starts/none.npz')

@@ -228,7 +228,7 @@ def test_lift_yaw_edge_starts_are_a_training_option():
     assert uniform == np.random.RandomState(5).uniform(-1, 1) * limit
     a, b = tasks.load('lift', seed=4), tasks.load('lift', seed=4, start_yaw_edge_share=0.0)
     np.testing.assert_array_equal(a.reset().observation['joint_sin_cos'], b.reset().observation['joint_sin_cos'])
-    with pytest.raises(ValueError, match=r'start_yaw_edge_share must be in \[0, 1\], got 1.5'):
+    with pytest.raises(ValueError, match=r'`start_yaw_edge_share` must be in \[0, 1\], got 1.5'):
         lift.LiftConfig(start_yaw_edge_share=1.5)
 
 

@@ -1,5 +1,6 @@
 """Each Appendix B terminal condition, set up by a constructed state, ends the episode as it should."""
 
+import re
 import numpy as np
 import pytest
 
@@ -156,7 +157,7 @@ def test_lift_tip_limit_is_an_optional_terminal(limit, expected):
 
 
 def test_lift_tip_limit_must_be_positive_or_off():
-    with pytest.raises(ValueError, match='`tip_limit` must be positive or None, got 0.0'):
+    with pytest.raises(ValueError, match=re.escape('`tip_limit` must be in (0, 180] or None, got 0.0')):
         tasks.make_config('lift', tip_limit=0.0)
 
 
