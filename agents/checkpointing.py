@@ -112,6 +112,24 @@ def check_extras_match(path: str, extra: Mapping[str, Any], expected: Mapping[st
             raise CheckpointError(path, f'{name} is {extra.get(name)!r}, this agent has {value!r}')
 
 
+def run_state(path: str) -> Optional[Dict[str, Any]]:
+    """The training run's state saved in checkpoint `path` with the agent (`save(..., extra=
+    {'run_state': ...})`), or None where it holds none; reads only the header.
+
+    Raises:
+      CheckpointError: the file is missing or not a checkpoint.
+    """
+    if not os.path.isfile(path):
+        raise CheckpointError(path, 'no such file')
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            header = json.loads(data[_HEADER_KEY].tobytes().decode('utf-8'))
+    except Exception as e:  # pylint: disable=broad-except
+        raise CheckpointError(path, f'corrupt or unreadable ({type(e).__name__}: {e})') from e
+    state = header.get('extra', {}).get('run_state') if isinstance(header, dict) else None
+    return state or None
+
+
 def load(path: str, *, agent: str, config_cls: Optional[type] = None) -> Checkpoint:
     """Reads and validates a checkpoint written by `save`.
 

@@ -61,15 +61,28 @@ class ScriptedActor(_Acting):
         self._controller.reset(self._environment.task.world_state)
 
 
+def learned_overrides(task: str) -> dict:
+    """The config the shipped policy of subtask `task` acts in: its training's, on the task's own starts."""
+    return {k: v for k, v in learned.trained_overrides(learned.WEIGHTS_DIR, task).items()
+            if k not in _TRAINING_ONLY}
+
+
+def subtask_actor(task: str, policy: str, environment, seed: int):
+    """`policy`'s actor for subtask `task` in `environment` (for 'learned', loaded with
+    `learned_overrides(task)`): uniform random actions, the task's scripted controller, or the shipped
+    TRPO policy without exploration."""
+    if policy == 'random':
+        return RandomActor(environment.action_spec(), seed)
+    if policy == 'scripted':
+        return ScriptedActor(environment, _SCRIPTED[task]())
+    agent = learned.load_trpo_agent(f'{learned.WEIGHTS_DIR}/{task}.npz', task, learned_overrides(task))
+    agent.close()  # Acting needs only the weights.
+    return agent.actor(deterministic=True)
+
+
 def _subtask(task: str, policy: str, episodes: int, seed: int) -> evaluation.ConceptEvaluation:
-    if policy == 'learned':
-        overrides = {k: v for k, v in learned.trained_overrides(learned.WEIGHTS_DIR, task).items()
-                     if k not in _TRAINING_ONLY}
-        return evaluation.evaluate_concept_checkpoint(task, f'{learned.WEIGHTS_DIR}/{task}.npz', episodes,
-                                                      seed, overrides)
-    environment = tasks.load(task, seed=seed)
-    actor = (RandomActor(environment.action_spec(), seed) if policy == 'random'
-             else ScriptedActor(environment, _SCRIPTED[task]()))
+    environment = tasks.load(task, seed=seed, **(learned_overrides(task) if policy == 'learned' else {}))
+    actor = subtask_actor(task, policy, environment, seed)
     return evaluation.evaluate_concept(actor, task, episodes, seed, environment=environment)
 
 

@@ -18,7 +18,7 @@ config's `discount` then plays no part. Otherwise `discount_t = discount * env d
 """
 
 import time
-from typing import Any, Callable, Dict, List, Optional, Sequence, Union
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Union
 
 import dm_env
 from dm_env import specs
@@ -180,8 +180,9 @@ class DQN(core.Actor, core.VariableSource, core.Saveable):
 
     # core.Saveable.
 
-    def save(self, path: str) -> None:
-        """Writes weights, optimizer state, counters, RNG states and (optionally) replay."""
+    def save(self, path: str, run_state: Optional[Mapping[str, Any]] = None) -> None:
+        """Writes weights, optimizer state, counters, RNG states, (optionally) replay, and `run_state`,
+        the training run's own JSON-able state, in the same atomic file."""
         arrays = checkpointing.flatten_tree('state', self.learner.state)
         if self.config.checkpoint_replay:
             arrays.update(checkpointing.flatten_tree('replay', self.replay.state()))
@@ -194,7 +195,8 @@ class DQN(core.Actor, core.VariableSource, core.Saveable):
                    'actor_rng': self._actor.rng.bit_generator.state,
                    'replay_rng': self._replay_rng.bit_generator.state,
                    'has_replay': self.config.checkpoint_replay,
-                   'feature_size': self.feature_size, 'num_actions': self.num_actions})
+                   'feature_size': self.feature_size, 'num_actions': self.num_actions,
+                   'run_state': dict(run_state or {})})
 
     def restore(self, path: str) -> None:
         """Loads a checkpoint saved by a DQN with the same network shapes."""

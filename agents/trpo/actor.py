@@ -72,6 +72,11 @@ class TRPOActor(core.Actor):
         self._variable_source = variable_source
         self.set_variables(policy_params, normalizer)
 
+    @property
+    def rng(self) -> np.random.Generator:
+        """The action noise's generator (a training checkpoint saves its state)."""
+        return self._rng
+
     def set_variables(self, policy_params: Mapping[str, Any],
                       normalizer: Optional[running_stats.NormalizerParams]) -> None:
         self._policy = NumpyGaussianPolicy(policy_params)

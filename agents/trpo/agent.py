@@ -11,7 +11,7 @@ Typical use::
 
 import math
 import time
-from typing import Any, Callable, Dict, List, Optional, Sequence
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence
 
 import jax
 import numpy as np
@@ -206,20 +206,27 @@ class TRPO(core.VariableSource, core.Saveable):
     # Checkpoints. Worker environments are not saved: a restored agent starts fresh
     # episodes, as any restart of Baselines would.
 
-    def save(self, path: str) -> None:
-        """Writes params, value optimizer state, normalizer, RNG key and counters."""
+    def save(self, path: str, run_state: Optional[Mapping[str, Any]] = None) -> None:
+        """Writes params, value optimizer state, normalizer, RNG key, counters and the workers' rollouts
+        (their running episodes and action noise, so that a resumed run continues exactly), and
+        `run_state`, the training run's own JSON-able state, in the same atomic file."""
         arrays = checkpointing.flatten_tree('state', self.learner.state)
         if self.normalizer is not None:
             arrays.update(checkpointing.flatten_tree('normalizer', self.normalizer.state()))
+        worker_states = self.workers.state()
+        for index, state in enumerate(worker_states):
+            arrays.update({f'workers/{index}/{name}': value for name, value in state.items()})
         checkpointing.save(
             path, agent=AGENT_KIND, config=checkpointing.config_to_dict(self.config),
             arrays=arrays,
             extra={'num_steps': self.num_steps, 'num_episodes': self.num_episodes,
                    'observation_size': self.observation_size,
-                   'action_size': self.action_size})
+                   'action_size': self.action_size, 'num_workers_saved': len(worker_states),
+                   'timing': dict(self.timing), 'run_state': dict(run_state or {})})
 
-    def restore(self, path: str) -> None:
-        """Loads a checkpoint saved by an agent of the same shapes."""
+    def restore(self, path: str, workers: bool = False) -> None:
+        """Loads a checkpoint saved by an agent of the same shapes; with `workers`, the workers also
+        continue the rollouts it saved (a resumed training run), which needs as many workers."""
         checkpoint = checkpointing.load(path, agent=AGENT_KIND,
                                         config_cls=trpo_config.TRPOConfig)
         extra = checkpoint.extra
@@ -240,6 +247,15 @@ class TRPO(core.VariableSource, core.Saveable):
                 path, 'normalizer', self.normalizer.state(), checkpoint.arrays))
         self.num_steps = int(extra['num_steps'])
         self.num_episodes = int(extra['num_episodes'])
+        self.timing.update(extra.get('timing', {}))
+        saved = extra.get('num_workers_saved')
+        if workers and saved is not None:
+            states = [{name[len(f'workers/{i}/'):]: value for name, value in checkpoint.arrays.items()
+                       if name.startswith(f'workers/{i}/')} for i in range(saved)]
+            try:
+                self.workers.restore(states)
+            except ValueError as e:
+                raise checkpointing.CheckpointError(path, str(e)) from e
 
     def load_weights(self, path: str) -> None:
         """Starts from a checkpoint's policy, value function and normalizer, as fine-tuning does.
@@ -247,8 +263,9 @@ class TRPO(core.VariableSource, core.Saveable):
         Unlike `restore`, the counters, the value optimizer and the RNG key stay this agent's, so that
         steps and updates count the new training only.
         """
-        fresh = self.learner.state
+        fresh, fresh_timing = self.learner.state, dict(self.timing)
         self.restore(path)
+        self.timing = fresh_timing
         self.learner.state = self.learner.state._replace(
             value_opt_state=fresh.value_opt_state, key=fresh.key, num_updates=fresh.num_updates)
         self.num_steps = self.num_episodes = 0
@@ -262,12 +279,13 @@ class TRPO(core.VariableSource, core.Saveable):
 
     @classmethod
     def from_checkpoint(cls, path: str, env_factory: workers_lib.EnvFactory,
-                        seed: int = 0, num_workers: Optional[int] = None) -> 'TRPO':
-        """Builds an agent with the checkpoint's config and restores its state."""
+                        seed: int = 0, num_workers: Optional[int] = None, workers: bool = False) -> 'TRPO':
+        """Builds an agent with the checkpoint's config and restores its state (`workers`: and its
+        workers' rollouts, to resume training)."""
         config = cls.checkpoint_config(path)
         agent = cls(env_factory, config, seed=seed, num_workers=num_workers)
         try:
-            agent.restore(path)
+            agent.restore(path, workers=workers)
         except BaseException:
             agent.close()
             raise

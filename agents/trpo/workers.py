@@ -11,10 +11,11 @@ is marked as an end so GAE neither leaks across segments nor drops its bootstrap
 """
 
 import abc
+import json
 import multiprocessing
 import time
 import traceback
-from typing import Any, Callable, List, Mapping, NamedTuple, Optional, Sequence
+from typing import Any, Callable, Dict, List, Mapping, NamedTuple, Optional, Sequence
 
 import dm_env
 import numpy as np
@@ -79,9 +80,70 @@ class Rollout:
         self._action_spec = self._env.action_spec()
         self._keys = observations_lib.observation_keys(self._observation_spec)
         self._actor: Optional[trpo_actor.TRPOActor] = None
+        self._actor_rng_state = None  # Restored before the actor exists: applied when it is made.
         self._timestep: Optional[dm_env.TimeStep] = None
         self._episode_return = 0.0
         self._episode_length = 0
+        self._episode_start = None  # The environment's `episode_start_state` before this episode.
+        self._episode_actions: List[np.ndarray] = []
+
+    def _reset(self) -> dm_env.TimeStep:
+        save_start = getattr(self._env, 'episode_start_state', None)
+        self._episode_start = save_start() if save_start is not None else None
+        self._episode_actions = []
+        return self._env.reset()
+
+    def state(self) -> Dict[str, np.ndarray]:
+        """Everything this rollout will draw from, as named arrays: its environment's state before the
+        running episode began, the actions taken in it since, and the action noise's generator.
+
+        `restore` in a fresh rollout of the same environment replays that episode, so that the next
+        `collect` gives what this one's would have. An environment without `episode_start_state`
+        (and `set_episode_start_state`) cannot be replayed: its rollout starts a new episode instead.
+        """
+        arrays = {'started': np.array(self._timestep is not None and self._episode_start is not None)}
+        rng_state = self._actor.rng.bit_generator.state if self._actor is not None else self._actor_rng_state
+        if rng_state is not None:
+            arrays['actor_rng'] = np.array(json.dumps(rng_state))
+        if not arrays['started']:
+            return arrays
+        arrays.update({f'episode_start/{k}': v for k, v in self._episode_start.items()})
+        arrays['actions'] = np.array(self._episode_actions, np.float64).reshape(
+            len(self._episode_actions), -1 if self._episode_actions else 0)
+        arrays['episode_return'] = np.array(self._episode_return)
+        arrays['episode_length'] = np.array(self._episode_length)
+        return arrays
+
+    def restore(self, arrays: Mapping[str, np.ndarray]) -> None:
+        """Continues from what `state` returned: replays the running episode's actions.
+
+        Raises:
+          RuntimeError: the replayed episode differs from the saved one (a nondeterministic
+            environment, or another task).
+        """
+        if 'actor_rng' in arrays:
+            self._actor_rng_state = json.loads(str(arrays['actor_rng']))
+            if self._actor is not None:
+                self._actor.rng.bit_generator.state = self._actor_rng_state
+        if not bool(arrays['started']):
+            return
+        self._env.set_episode_start_state(
+            {k[len('episode_start/'):]: v for k, v in arrays.items() if k.startswith('episode_start/')})
+        self._timestep = self._reset()
+        episode_return = 0.0
+        for action in arrays['actions']:
+            self._timestep = self._env.step(action)
+            self._episode_actions.append(action)
+            episode_return += float(self._timestep.reward)
+            if self._timestep.last():
+                raise RuntimeError('replaying the running episode ended it early: the environment is '
+                                   'not the one saved, or not deterministic')
+        if episode_return != float(arrays['episode_return']):
+            raise RuntimeError(f'replaying the running episode returned {episode_return!r}, saved '
+                               f'{float(arrays["episode_return"])!r}: the environment is not the one saved, '
+                               'or not deterministic')
+        self._episode_return = episode_return
+        self._episode_length = int(arrays['episode_length'])
 
     def collect(self, policy_params: Mapping[str, Any],
                 normalizer: Optional[running_stats.NormalizerParams],
@@ -92,12 +154,14 @@ class Rollout:
                                                self._observation_spec, self._action_spec,
                                                seed=self._actor_seed,
                                                scale_actions=self._scale_actions)
+            if self._actor_rng_state is not None:
+                self._actor.rng.bit_generator.state = self._actor_rng_state
         else:
             self._actor.set_variables(policy_params, normalizer)
         env_seconds = actor_seconds = 0.0
         if self._timestep is None:
             t = time.perf_counter()
-            self._timestep = self._env.reset()
+            self._timestep = self._reset()
             env_seconds += time.perf_counter() - t
 
         flatten = lambda o: observations_lib.flatten_observation(o, self._keys)
@@ -118,8 +182,10 @@ class Rollout:
             raw_action = self._actor.sample(obs)
             actor_seconds += time.perf_counter() - t
             t = time.perf_counter()
-            timestep = self._env.step(self._actor.clip(raw_action))
+            action = self._actor.clip(raw_action)
+            timestep = self._env.step(action)
             env_seconds += time.perf_counter() - t
+            self._episode_actions.append(action)
 
             next_obs = flatten(timestep.observation)
             observations[i] = obs
@@ -138,7 +204,7 @@ class Rollout:
                 episode_lengths.append(self._episode_length)
                 self._episode_return, self._episode_length = 0.0, 0
                 t = time.perf_counter()
-                timestep = self._env.reset()
+                timestep = self._reset()
                 env_seconds += time.perf_counter() - t
                 next_obs = flatten(timestep.observation)
             self._timestep = timestep
@@ -168,8 +234,21 @@ class RolloutWorkers(abc.ABC):
         """Runs all workers with these (numpy) variables for `num_steps` steps in total."""
 
     @abc.abstractmethod
+    def state(self) -> List[Dict[str, np.ndarray]]:
+        """Each worker's `Rollout.state`, in worker order."""
+
+    @abc.abstractmethod
+    def restore(self, states: Sequence[Mapping[str, np.ndarray]]) -> None:
+        """Each worker continues from its `Rollout.state` (as many states as workers)."""
+
+    @abc.abstractmethod
     def close(self) -> None:
         """Releases environments and processes."""
+
+    def _check_count(self, states) -> None:
+        if len(states) != self.num_workers:
+            raise ValueError(f'{len(states)} saved rollouts for {self.num_workers} workers: resume with '
+                             'as many workers as the run had')
 
     def __enter__(self):
         return self
@@ -199,6 +278,14 @@ class InProcessWorkers(RolloutWorkers):
         return concatenate([r.collect(policy_params, normalizer, n)
                             for r, n in zip(self._rollouts, shares)])
 
+    def state(self):
+        return [r.state() for r in self._rollouts]
+
+    def restore(self, states):
+        self._check_count(states)
+        for rollout, state in zip(self._rollouts, states):
+            rollout.restore(state)
+
     def close(self):
         for rollout in self._rollouts:
             rollout.close()
@@ -221,7 +308,12 @@ def _worker_main(conn, env_factory: EnvFactory, seed: int, index: int, scale_act
         if command == 'close':
             break
         try:
-            conn.send(('ok', rollout.collect(*payload)))
+            if command == 'state':
+                conn.send(('ok', rollout.state()))
+            elif command == 'restore':
+                conn.send(('ok', rollout.restore(payload)))
+            else:
+                conn.send(('ok', rollout.collect(*payload)))
         except Exception:  # pylint: disable=broad-except
             conn.send(('error', traceback.format_exc()))
     rollout.close()
@@ -276,11 +368,22 @@ class LocalProcessWorkers(RolloutWorkers):
         return payload
 
     def collect(self, policy_params, normalizer, num_steps):
+        shares = split_steps(num_steps, len(self._conns) or 1)
+        return concatenate(self._ask([('collect', (policy_params, normalizer, share)) for share in shares]))
+
+    def state(self):
+        return self._ask([('state', None)] * len(self._conns))
+
+    def restore(self, states):
+        self._check_count(states)
+        self._ask([('restore', dict(state)) for state in states])
+
+    def _ask(self, requests):
+        """Sends each worker its request, then gathers every answer before raising any error."""
         if not self._conns:
             raise RuntimeError('workers are closed')
-        shares = split_steps(num_steps, len(self._conns))
-        for conn, share in zip(self._conns, shares):
-            conn.send(('collect', (policy_params, normalizer, share)))
+        for conn, request in zip(self._conns, requests):
+            conn.send(request)
         results, errors = [], []
         for i in range(len(self._conns)):  # Drain every pipe before raising.
             try:
@@ -289,7 +392,7 @@ class LocalProcessWorkers(RolloutWorkers):
                 errors.append(e)
         if errors:
             raise errors[0]
-        return concatenate(results)
+        return results
 
     def close(self):
         for conn in self._conns:

@@ -137,7 +137,7 @@ class _ConceptRun:
         stored = self.run.load()
         if stored is not None:
             self.agent = trpo_agent.TRPO.from_checkpoint(self.run.checkpoint, factory, seed=seed,
-                                                         num_workers=config.workers)
+                                                         num_workers=config.workers, workers=True)
             self.progress = stored
             print(f'resuming from {self.run.checkpoint}: {self.agent.num_steps} steps, '
                   f'{self.agent.num_updates} updates')
@@ -152,6 +152,12 @@ class _ConceptRun:
                 print(f'fine-tuning from {config.init_from}')
         self.progress['eval_episodes'] = config.eval_episodes
         self.progress.setdefault('commands', []).append(command)
+        self.clock = time.perf_counter()  # Wall time up to here is in progress['wall_seconds'].
+
+    def count_wall_time(self) -> None:
+        now = time.perf_counter()
+        self.progress['wall_seconds'] += now - self.clock
+        self.clock = now
 
     def evaluate(self) -> float:
         """Evaluates the deterministic policy, checkpoints, and returns its success rate."""
@@ -165,6 +171,7 @@ class _ConceptRun:
         best = result.success_rate > progress['best_success']
         if best:
             progress['best_success'] = result.success_rate
+        self.count_wall_time()  # Saved with the checkpoint: timings add up over resumes.
         self.run.save(agent, progress, {'metrics.csv': progress['updates'],
                                         'evaluations.csv': progress['evaluations']},
                       also=('best.npz',) if best else ())
@@ -205,8 +212,9 @@ def train_concept(config: ConceptTrainingConfig, trpo: Optional[trpo_config.TRPO
       trpo: TRPO's settings (default the paper's, or with `config.init_from` the checkpoint's).
       out_dir: the run's folder: `trpo.npz`, `best.npz`, `progress.json`, `metrics.csv` (one row per
         update), `evaluations.csv`, `learning_curve.png` and `result.json`. A run killed and started
-        again with the same folder and settings resumes from its last checkpoint (worker episodes
-        restart).
+        again with the same folder and settings resumes from its last checkpoint exactly: its
+        workers replay their running episodes, and the run writes what it would have without the
+        kill (on the same machine and versions; resume with the same `workers`).
       seed: seeds the agent, its workers' environments and the evaluations.
       progress_bar: show a tqdm bar.
       command: how the run was started, kept in its `commands` (default: this call, in words).
@@ -217,16 +225,14 @@ def train_concept(config: ConceptTrainingConfig, trpo: Optional[trpo_config.TRPO
     """
     trpo = trpo if trpo is not None else config.base_trpo_config()
     run = _ConceptRun(config, trpo, out_dir, seed, command or f'train_concept({config!r}, seed={seed})')
-    start = time.perf_counter()
-    timing_before = dict(run.agent.timing)
     try:
         run.train(progress_bar)
     finally:
-        run.progress['wall_seconds'] += time.perf_counter() - start
-        timing = {k: run.agent.timing[k] - timing_before.get(k, 0.0) for k in run.agent.timing}
+        run.count_wall_time()
         run.agent.close()
     runs.write_json_atomically(run.run.progress_path, run.progress)
-    wall = max(time.perf_counter() - start, 1e-9)
+    timing = run.agent.timing  # Over every segment of a resumed run, as the wall time.
+    wall = max(run.progress['wall_seconds'], 1e-9)
     agent_seconds = timing['learner_seconds'] + timing['actor_seconds']
     evaluations = run.progress['evaluations']
     first = runs.first_evaluation_reaching(evaluations, runs.SUCCESS_TARGET)

@@ -13,6 +13,8 @@ import json
 import os
 from typing import Any, Dict, Iterable, List, Mapping, Optional
 
+import numpy as np
+
 from agents import checkpointing
 
 # The success rate whose first evaluation a run reports (`env_steps_to_95`): the paper's 95%.
@@ -67,6 +69,18 @@ def plot_curve(path: str, x, ys: Dict[str, Iterable[float]], xlabel: str, title:
     plt.close(figure)
 
 
+def arrays_to_json(arrays: Mapping[str, np.ndarray]) -> dict:
+    """Named numpy arrays as JSON: {name: [dtype, shape, flat values]} (a run's saved state)."""
+    return {name: [np.asarray(a).dtype.str, list(np.shape(a)), np.asarray(a).ravel().tolist()]
+            for name, a in arrays.items()}
+
+
+def arrays_from_json(encoded: Mapping[str, list]) -> dict:
+    """The arrays `arrays_to_json` encoded, bit for bit."""
+    return {name: np.array(values, dtype=np.dtype(dtype)).reshape(shape)
+            for name, (dtype, shape, values) in encoded.items()}
+
+
 def changed_fields(config, base) -> dict:
     """The fields of dataclass `config` whose values differ from `base`'s, as a run's settings name them."""
     base_values = checkpointing.config_to_dict(base)
@@ -118,21 +132,27 @@ class ResumableRun:
         Raises:
           ValueError: the folder holds a run with other settings.
         """
-        if not (os.path.exists(self.progress_path) and os.path.exists(self.checkpoint)):
+        if not os.path.exists(self.checkpoint):
             return None
-        stored = read_json(self.progress_path)
+        # The checkpoint holds the progress it was saved with, in the same atomic file; progress.json
+        # is a copy to read, which a kill between the two writes can leave one evaluation behind.
+        stored = checkpointing.run_state(self.checkpoint)
+        if stored is None:  # Saved before checkpoints held their run's progress.
+            if not os.path.exists(self.progress_path):
+                return None
+            stored = read_json(self.progress_path)
         if stored.get('settings') != json.loads(json.dumps(self.settings)):  # As stored: tuples as lists.
             raise ValueError(f'{self.directory} holds a run with {stored.get("settings")}, not '
                              f'{self.settings}; use another output folder')
         return stored
 
     def save(self, agent, progress: dict, tables: Mapping[str, List[dict]], also=()) -> None:
-        """Checkpoints `agent` (and into each file name in `also`), then `progress` and the CSV `tables`
-        ({file name: rows}): the checkpoint first, so that progress never names a state not on disk."""
+        """Checkpoints `agent` with `progress` (and into each file name in `also`), then writes a copy of
+        `progress` and the CSV `tables` ({file name: rows}) to read."""
         os.makedirs(self.directory, exist_ok=True)
-        agent.save(self.checkpoint)
+        agent.save(self.checkpoint, run_state=progress)
         for name in also:
-            agent.save(self.path(name))
+            agent.save(self.path(name), run_state=progress)
         write_json_atomically(self.progress_path, progress)
         for name, rows in tables.items():
             write_csv(self.path(name), rows)

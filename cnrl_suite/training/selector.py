@@ -159,6 +159,8 @@ class _SelectorRun:
             return
         self.agent.restore(self.run.checkpoint)
         self.progress = stored
+        if 'environment' in stored:  # Where the next training episode starts: the run goes on exactly.
+            self.loop.environment.set_episode_start_state(runs.arrays_from_json(stored['environment']))
         self.loop.env_steps = stored['env_steps']
         self.loop.decisions[self.config.selector] = stored['decisions']
         print(f'resuming from {self.run.checkpoint}: {stored["episodes"]} episodes, '
@@ -180,6 +182,7 @@ class _SelectorRun:
             episodes=progress['episodes'], env_steps=progress['env_steps'], decisions=progress['decisions'],
             success_rate=rate, task_success_rate=result.success_rate, mean_return=result.mean_return,
             epsilon=self.agent.epsilon(), eval_seconds=time.perf_counter() - start))
+        progress['environment'] = runs.arrays_to_json(self.loop.environment.episode_start_state())
         self.run.save(self.agent, progress, {'metrics.csv': progress['evaluations']})
         return rate
 
@@ -243,7 +246,9 @@ def train_selector(config: SelectorTrainingConfig, dqn: Optional[dqn_config.DQNC
 
     Writes `dqn.npz` (the checkpoint), `progress.json`, `metrics.csv`, `learning_curve.png` and the
     result's JSON (`result_path`, default `out_dir/result.json`). A run killed and started again with
-    the same `out_dir` and settings resumes from its last evaluation.
+    the same `out_dir` and settings resumes from its last evaluation exactly: the training
+    environment's next start is saved with the agent, so the run writes what it would have without the
+    kill (on the same machine and versions; timings aside).
 
     Raises:
       ValueError: `out_dir` holds a run with other settings.

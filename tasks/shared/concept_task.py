@@ -4,6 +4,7 @@ from typing import Callable, Optional
 
 from dm_control import composer
 from dm_control.composer.observation import observable
+import numpy as np
 
 from tasks.shared import actions
 from tasks.shared import concept as concept_module
@@ -111,6 +112,24 @@ class ConceptTask(composer.Task):
         """Begins a share of the episodes from starts that failed (a training curriculum), or with None
         only from the task's own starts again."""
         self._start_replay = replay
+
+    def episode_start_state(self) -> dict:
+        """What the next episode's start depends on besides the random state, as named arrays: how
+        the last episode ended and the failed-start replay's buffer (`FastEnvironment` saves it)."""
+        arrays = {'outcome': np.array('' if self._outcome is None else self._outcome.value)}
+        if self._start_replay is not None:
+            arrays.update({f'start_replay/{k}': v for k, v in self._start_replay.state().items()})
+        return arrays
+
+    def set_episode_start_state(self, arrays) -> None:
+        """Restores what `episode_start_state` returned."""
+        outcome = str(arrays['outcome'])
+        self._outcome = concept_module.Outcome(outcome) if outcome else None
+        replay = {k[len('start_replay/'):]: v for k, v in arrays.items() if k.startswith('start_replay/')}
+        if bool(replay) != (self._start_replay is not None):
+            raise ValueError('the saved episode start and this task disagree on replaying failed starts')
+        if replay:
+            self._start_replay.set_state(replay)
 
     def initialize_episode(self, physics, random_state):
         draw = lambda: self._start_state(physics, self._world, self._poser, random_state)

@@ -11,6 +11,7 @@ for a task that has per-substep hooks or observables that need buffering.
 """
 
 import collections
+import logging
 
 from dm_control import composer
 from dm_control.composer import observation
@@ -36,18 +37,47 @@ class FastEnvironment(composer.Environment):
         """composer's reset, drawing the start again when its IK fails (up to `max_reset_attempts`).
 
         An unreachable draw is part of the start distribution, not an error: the redraws are counted in
-        `start_redraws` rather than logged as composer does. The draws are the same as composer's.
+        `start_redraws` and logged at debug level, not as the errors composer logs. The draws are the same as composer's.
         """
         self._check_open()
         failed_attempts = 0
         while True:
             try:
                 return self._reset_attempt()
-            except composer.EpisodeInitializationError:
+            except composer.EpisodeInitializationError as error:
                 failed_attempts += 1
                 self.start_redraws += 1
+                logging.debug('start state drawn again (%d of %d): %s', failed_attempts,
+                              self._max_reset_attempts, error)
                 if failed_attempts >= self._max_reset_attempts:
                     raise
+
+    def episode_start_state(self) -> dict:
+        """What the next `reset` draws from, as named arrays: the random state, and the task's state
+        across episodes (`episode_start_state` of a task that has one).
+
+        Saved before a reset and restored in a fresh environment of the same task, the reset and
+        the same actions after it give the same episode, bit for bit: a killed training run replays
+        its workers' running episodes from these to resume exactly.
+        """
+        kind, keys, position, has_gauss, cached_gaussian = self.random_state.get_state(legacy=True)
+        arrays = {'random/keys': keys.copy(), 'random/position': np.array(position),
+                  'random/has_gauss': np.array(has_gauss), 'random/cached_gaussian': np.array(cached_gaussian)}
+        assert kind == 'MT19937', kind
+        task_state = getattr(self._task, 'episode_start_state', None)
+        if task_state is not None:
+            arrays.update({f'task/{k}': v for k, v in task_state().items()})
+        return arrays
+
+    def set_episode_start_state(self, arrays) -> None:
+        """Restores what `episode_start_state` returned; the next `reset` starts that episode."""
+        self.random_state.set_state(('MT19937', np.asarray(arrays['random/keys'], np.uint32),
+                                     int(arrays['random/position']), int(arrays['random/has_gauss']),
+                                     float(arrays['random/cached_gaussian'])))
+        task = {k[len('task/'):]: v for k, v in arrays.items() if k.startswith('task/')}
+        if task:
+            self._task.set_episode_start_state(task)
+        self._reset_next_step = True
 
     def close(self):
         """Frees the physics; closing again does nothing, and `reset` or `step` after it raises."""

@@ -13,6 +13,8 @@ draw the task's own starts.
 import collections
 from typing import Callable, Optional
 
+import numpy as np
+
 from tasks.shared import concept
 from tasks.shared import recorded_starts
 
@@ -50,3 +52,22 @@ class FailedStartReplay:
             draw_start()
         self._current = recorded_starts.physics_state(physics)
         return replay
+
+    def state(self) -> dict:
+        """The buffer, the running episode's start and the replay count, as named arrays (for a
+        training checkpoint that resumes exactly)."""
+        stored = list(self._buffer) + ([self._current] if self._current is not None else [])
+        arrays = {f'buffer_{name}': (np.stack([s[i] for s in stored]) if stored else np.zeros((0, 0)))
+                  for i, name in enumerate(('qpos', 'qvel', 'act'))}
+        arrays['has_current'] = np.array(self._current is not None)
+        arrays['replays'] = np.array(self.replays)
+        return arrays
+
+    def set_state(self, arrays) -> None:
+        """Restores what `state` returned."""
+        rows = [tuple(arrays[f'buffer_{name}'][k].copy() for name in ('qpos', 'qvel', 'act'))
+                for k in range(len(arrays['buffer_qpos']))]
+        self._current = rows.pop() if bool(arrays['has_current']) else None
+        self._buffer.clear()
+        self._buffer.extend(rows)
+        self.replays = int(arrays['replays'])

@@ -227,7 +227,7 @@ def test_restore_rejects_other_shapes_and_kinds(tmp_path):
 
 
 def test_config_validation():
-    with pytest.raises(ValueError, match='`batch_size` must be positive, got 0'):
+    with pytest.raises(ValueError, match='`batch_size` must be >= 1, got 0'):
         dqn_config.DQNConfig(batch_size=0)
     with pytest.raises(ValueError, match='`epsilon_final` must be in'):
         dqn_config.DQNConfig(epsilon_final=2.0)

@@ -25,5 +25,5 @@ def test_no_seed_in_a_sweep_draws_another_seeds_stream():
 def test_streams_and_seeds_are_checked():
     with pytest.raises(ValueError, match="unknown random stream 'training'; the streams are environment"):
         seeding.derive(0, 'training')
-    with pytest.raises(ValueError, match='a run seed must be a non-negative integer, got -1'):
+    with pytest.raises(ValueError, match=r'`seed` must be in \[0, 2\*\*32\), got -1'):
         seeding.derive(-1, 'agent')

@@ -137,9 +137,11 @@ def test_init_from_another_concept_is_refused(tmp_path):
 
 
 def test_progress_with_tuple_overrides_resumes(tmp_path):
+    from agents import checkpointing  # pylint: disable=g-import-not-at-top
     from cnrl_suite.training import runs  # pylint: disable=g-import-not-at-top
     settings = dict(concept='stack', seed=0, overrides={'recorded_starts': ('a.npz', 'b.npz')})
-    (tmp_path / 'trpo.npz').write_bytes(b'')
+    # A checkpoint saved before checkpoints held their run's progress: progress.json holds it.
+    checkpointing.save(str(tmp_path / 'trpo.npz'), agent='trpo', config={}, arrays={})
     run = runs.ResumableRun(str(tmp_path), settings, 'trpo.npz')
     runs.write_json_atomically(run.progress_path, dict(settings=settings))
     stored = run.load()
