@@ -90,62 +90,61 @@ class _CheckedEnvironment:
             self._counts.past_step_limit += 1
 
 
-def _failed(counts: SoakCounts, error: Exception) -> None:
-    counts.episodes += 1
-    counts.exceptions += 1
-    if len(counts.messages) < 10:
-        counts.messages.append(f'{type(error).__name__}: {error}')
+def _run_episodes(episodes: int, open_environment) -> SoakCounts:
+    """Runs `episodes` episodes; `open_environment(episode, counts)` returns a checked environment and
+    a function running one episode in it, and is called again with the next episode after an
+    exception (a fresh environment, seeded by that episode)."""
+    counts, environment = SoakCounts(), None
+    for episode in range(episodes):
+        if environment is None:
+            environment, run_episode = open_environment(episode, counts)
+        try:
+            run_episode()
+            environment.end_episode(environment.task.definition.step_limit)
+        except Exception as error:  # pylint: disable=broad-except
+            counts.episodes += 1
+            counts.exceptions += 1
+            if len(counts.messages) < 10:
+                counts.messages.append(f'{type(error).__name__}: {error}')
+            counts.start_redraws += environment.start_redraws
+            environment.close()
+            environment = None
+    if environment is not None:
+        counts.start_redraws += environment.start_redraws
+        environment.close()
+    return counts
 
 
 def _soak_task(task: str, policy: str, episodes: int, seed: int) -> SoakCounts:
-    counts = SoakCounts()
     overrides = baselines.learned_overrides(task) if policy == 'learned' else {}
-    environment = None
-    for episode in range(episodes):
-        if environment is None:  # A fresh environment after an exception, seeded by its episode.
-            raw = tasks.load(task, seed=seeding.derive(seed, 'environment', tasks.TASKS.index(task), episode),
-                             **overrides)
-            environment = _CheckedEnvironment(raw, counts)
-            actor = baselines.subtask_actor(task, policy, raw, seed)
-        try:
+
+    def open_environment(episode, counts):
+        raw = tasks.load(task, seed=seeding.derive(seed, 'environment', tasks.TASKS.index(task), episode),
+                         **overrides)
+        environment = _CheckedEnvironment(raw, counts)
+        actor = baselines.subtask_actor(task, policy, raw, seed)
+
+        def run_episode():
             timestep = environment.reset()
             actor.observe_first(timestep)
             while not timestep.last():
                 timestep = environment.step(actor.select_action(timestep.observation))
-            environment.end_episode(environment.task.definition.step_limit)
-        except Exception as error:  # pylint: disable=broad-except
-            _failed(counts, error)
-            counts.start_redraws += environment.start_redraws
-            environment.close()
-            environment = None
-    if environment is not None:
-        counts.start_redraws += environment.start_redraws
-        environment.close()
-    return counts
+
+        return environment, run_episode
+
+    return _run_episodes(episodes, open_environment)
 
 
 def _soak_network(concepts: str, episodes: int, seed: int) -> SoakCounts:
-    counts = SoakCounts()
     network = library.build('multilevel', concepts)
-    environment = None
-    for episode in range(episodes):
-        if environment is None:
-            raw = tasks.load('grasp_and_stack', seed=seeding.derive(seed, 'environment', len(tasks.TASKS),
-                                                                     episode))
-            environment = _CheckedEnvironment(raw, counts)
-            loop = hierarchy.HierarchicalLoop(network, environment, keep_trace=False)
-        try:
-            loop.run_episode()
-            environment.end_episode(environment.task.definition.step_limit)
-        except Exception as error:  # pylint: disable=broad-except
-            _failed(counts, error)
-            counts.start_redraws += environment.start_redraws
-            environment.close()
-            environment = None
-    if environment is not None:
-        counts.start_redraws += environment.start_redraws
-        environment.close()
-    return counts
+
+    def open_environment(episode, counts):
+        raw = tasks.load('grasp_and_stack', seed=seeding.derive(seed, 'environment', len(tasks.TASKS), episode))
+        environment = _CheckedEnvironment(raw, counts)
+        loop = hierarchy.HierarchicalLoop(network, environment, keep_trace=False)
+        return environment, loop.run_episode
+
+    return _run_episodes(episodes, open_environment)
 
 
 def soak(policy: str, episodes: int, seed: int = 0) -> Dict[str, SoakCounts]:

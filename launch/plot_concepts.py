@@ -106,10 +106,10 @@ def main(argv=None):
     parser.add_argument('--runs', nargs='+', required=True, help='run directories or glob patterns')
     parser.add_argument('--out', type=common.output_file, required=True, help='the PNG to write')
     parser.add_argument('--label', default=None)
-    parser.add_argument('--mean-from', type=int, default=None,
+    parser.add_argument('--mean-from', type=common.non_negative, default=None,
                         help='samples from which to average the training evaluations (default: 70%% of '
                              'the longest run)')
-    parser.add_argument('--mean-to', type=int, default=None, help='... and up to which (default: the end)')
+    parser.add_argument('--mean-to', type=common.non_negative, default=None, help='... and up to which (default: the end)')
     args = parser.parse_args(argv)
     runs = load_runs(args.runs)
     if not runs:

@@ -157,7 +157,8 @@ class OrientConcept(concept.ConceptDefinition):
         return decay * shaping.align_and_reach(c, d, theta_xy, theta_z, self._theta_xy_max)
 
     def reward_bounds(self):
-        return 0.0, self.config.bonus
+        # Below 0 only where two grasp axes are allowed (`shaping.lowest_align_and_reach`).
+        return shaping.lowest_align_and_reach(self.config, self._theta_xy_max), self.config.bonus
 
 
 def start_state(config: OrientConfig):

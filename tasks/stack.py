@@ -171,7 +171,8 @@ class StackConcept(concept.ConceptDefinition):
         return decay * shaping.align_and_reach(c, d, theta_xy, theta_z, self._theta_xy_max)
 
     def reward_bounds(self):
-        return 0.0, self.config.bonus
+        # Below 0 with the prism turned on end in the grip (`shaping.lowest_align_and_reach`).
+        return shaping.lowest_align_and_reach(self.config, self._theta_xy_max), self.config.bonus
 
 
 _CLOSE_COMMAND = 1.0  # Finger velocity command while forming a reference grasp, in rad/s.

@@ -19,6 +19,18 @@ def align_and_reach(config, d: float, theta_xy: float, theta_z: float, theta_xy_
     return config.w_theta * r_theta + config.w_d * r_d
 
 
+def lowest_align_and_reach(config, theta_xy_limit: float) -> float:
+    """The least `align_and_reach` pays: negative where theta_xy can exceed theta_xy_limit.
+
+    theta_xy is the finger line's angle to the nearest allowed axis in three dimensions, so with two
+    axes it passes 45 degrees when the line tilts out of the xy plane (a prism turned on end in the
+    grip: 86 degrees with theta_z at 85), and r_theta falls below 0, to 1 - 1.5 ** alpha_theta at
+    theta_xy = theta_z = 90. r_d is never below 0.
+    """
+    lowest_r_theta = 1.0 - (0.5 * (90.0 / theta_xy_limit + 1.0)) ** config.alpha_theta
+    return config.w_theta * min(lowest_r_theta, 0.0)
+
+
 def grasp_axes(config):
     """The config's allowed axes as indices, and the matching theta_xy_max."""
     axes = geometry.axis_indices(config.grasp_axes)

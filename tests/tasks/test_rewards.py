@@ -7,6 +7,7 @@ import tasks
 from tasks import grasp_and_stack
 from tasks import lift
 from tasks import orient
+from tasks.shared import shaping
 from tests.tasks import helpers
 
 _DOWN_ALONG_Y = np.array([[0., 1., 0.], [1., 0., 0.], [0., 0., -1.]]).reshape(-1)  # Pinch x = world y.
@@ -124,3 +125,14 @@ def test_rewards_stay_within_bounds_along_random_rollouts(name):
         timestep = env.step(random_state.uniform(spec.minimum, spec.maximum))
         if timestep.reward is not None:
             assert low <= timestep.reward <= high
+
+
+def test_stacks_reward_bound_covers_a_prism_turned_on_end():
+    # theta_xy is measured in 3D: with Stack's two axes it passes 45 degrees once the finger line tilts
+    # out of the cube's xy plane, and r_theta goes negative (a random-action soak found 11 such steps).
+    config = tasks.make_config('stack')
+    definition = tasks.make_definition('stack')
+    lowest = config.w_theta * (1.0 - 1.5 ** config.alpha_theta)
+    assert definition.reward_bounds() == (lowest, config.bonus)
+    assert shaping.align_and_reach(config, config.d_max, 90.0, 90.0, 45.0) == lowest
+    assert tasks.make_definition('orient').reward_bounds() == (0.0, 50.0)  # One axis: never below 0.
