@@ -119,15 +119,30 @@ def run_state(path: str) -> Optional[Dict[str, Any]]:
     Raises:
       CheckpointError: the file is missing or not a checkpoint.
     """
+    header, _ = _read(path, header_only=True)
+    return header.get('extra', {}).get('run_state') or None
+
+
+def _read(path: str, header_only: bool = False):
+    """(header, arrays) of the checkpoint at `path` (arrays empty with `header_only`), the header
+    checked to be a JSON object."""
     if not os.path.isfile(path):
         raise CheckpointError(path, 'no such file')
     try:
         with np.load(path, allow_pickle=False) as data:
-            header = json.loads(data[_HEADER_KEY].tobytes().decode('utf-8'))
-    except Exception as e:  # pylint: disable=broad-except
+            names = [_HEADER_KEY] if header_only and _HEADER_KEY in data.files else data.files
+            arrays = {name: data[name] for name in names}
+    except Exception as e:  # zipfile.BadZipFile, EOFError, ValueError, OSError...
         raise CheckpointError(path, f'corrupt or unreadable ({type(e).__name__}: {e})') from e
-    state = header.get('extra', {}).get('run_state') if isinstance(header, dict) else None
-    return state or None
+    if _HEADER_KEY not in arrays:
+        raise CheckpointError(path, 'no header; not a checkpoint written by agents.checkpointing')
+    try:
+        header = json.loads(arrays.pop(_HEADER_KEY).tobytes().decode('utf-8'))
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise CheckpointError(path, f'corrupt header ({e})') from e
+    if not isinstance(header, dict):
+        raise CheckpointError(path, 'corrupt header (not a JSON object)')
+    return header, arrays
 
 
 def load(path: str, *, agent: str, config_cls: Optional[type] = None) -> Checkpoint:
@@ -142,21 +157,7 @@ def load(path: str, *, agent: str, config_cls: Optional[type] = None) -> Checkpo
       CheckpointError: unreadable/corrupt file, wrong format version, wrong agent kind,
         a config whose fields differ from `config_cls`, or an array holding NaN or inf.
     """
-    if not os.path.isfile(path):
-        raise CheckpointError(path, 'no such file')
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            arrays = {name: data[name] for name in data.files}
-    except Exception as e:  # zipfile.BadZipFile, EOFError, ValueError, OSError...
-        raise CheckpointError(path, f'corrupt or unreadable ({type(e).__name__}: {e})') from e
-    if _HEADER_KEY not in arrays:
-        raise CheckpointError(path, 'no header; not a checkpoint written by agents.checkpointing')
-    try:
-        header = json.loads(arrays.pop(_HEADER_KEY).tobytes().decode('utf-8'))
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise CheckpointError(path, f'corrupt header ({e})') from e
-    if not isinstance(header, dict):
-        raise CheckpointError(path, 'corrupt header (not a JSON object)')
+    header, arrays = _read(path)
     version = header.get('format_version')
     if version != FORMAT_VERSION:
         raise CheckpointError(path, f'format version {version!r}, this code reads {FORMAT_VERSION}')

@@ -20,6 +20,7 @@ from cnrl_suite import learned
 from cnrl_suite import library
 from cnrl_suite import progress as progress_bars
 import tasks
+from tasks.shared import configs
 from tasks.shared.concept import Outcome
 
 
@@ -122,11 +123,6 @@ def failure_cause(terminations, selectors) -> str:
     return f'{last.concept}: {last.how}'
 
 
-def _check_count(name: str, value) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value <= 0:
-        raise ValueError(f'`{name}` must be a positive integer, got {value!r}')
-
-
 def evaluate_network(network, episodes: int, seed: int, progress: bool = False,
                      description: str = 'evaluate') -> NetworkEvaluation:
     """Runs `episodes` episodes of `network` (a `ConceptNetwork`) on the full task seeded with `seed`.
@@ -134,7 +130,7 @@ def evaluate_network(network, episodes: int, seed: int, progress: bool = False,
     Each episode's start depends only on `seed` and the episode's index, so episode K of a run is the
     one `launch.record --seed S --episode K` puts on a timeline.
     """
-    _check_count('episodes', episodes)
+    configs.check_count(episodes, 'episodes')
     loop = hierarchy.HierarchicalLoop(network, tasks.load('grasp_and_stack', seed=seed), keep_trace=False)
     selectors = {s.name for s in network.selectors}
     failures, causes, by_concept = collections.Counter(), collections.Counter(), collections.Counter()
@@ -177,7 +173,7 @@ def evaluate_concept(actor, concept: str, episodes: int, seed: int, overrides: O
     """Runs `actor` (an `agents.core.Actor`, e.g. a deterministic TRPO actor) for `episodes` episodes
     of `concept`'s task, its config changed by `overrides`, seeded with `seed`; or of `environment`,
     already loaded so, where the actor reads more of it than its observations (the scripted ones)."""
-    _check_count('episodes', episodes)
+    configs.check_count(episodes, 'episodes')
     if environment is None:
         environment = tasks.load(concept, seed=seed, **(overrides or {}))
     successes, returns, outcomes = 0, [], {}

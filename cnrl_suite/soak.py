@@ -21,6 +21,7 @@ from cnrl_suite import hierarchy
 from cnrl_suite import library
 from cnrl_suite import seeding
 import tasks
+from tasks.shared import configs
 
 POLICIES = baselines.POLICIES
 NETWORK = 'network'  # The row of the two-level network's episodes.
@@ -152,8 +153,7 @@ def soak(policy: str, episodes: int, seed: int = 0) -> Dict[str, SoakCounts]:
     scripted and learned concepts) with `policy` acting."""
     if policy not in POLICIES:
         raise ValueError(f'`policy` must be one of {", ".join(POLICIES)}, got {policy!r}')
-    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
-        raise ValueError(f'`episodes` must be a positive integer, got {episodes!r}')
+    configs.check_count(episodes, 'episodes')
     results = collections.OrderedDict()
     for task in tasks.TASKS:
         if task == 'grasp_and_stack' and policy != 'random':

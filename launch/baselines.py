@@ -33,8 +33,6 @@ def main(argv=None):
     parser.add_argument('--seed', type=common.seed, default=0)
     parser.add_argument('--json', default=None, type=common.output_file)
     args = parser.parse_args(argv)
-    if args.episodes <= 0:
-        parser.error('--episodes must be positive')
     specs = {name: _specs(name) for name in tasks.TASKS}
     for name, spec in specs.items():
         observation = ', '.join(f'{key} {tuple(shape)}' for key, shape in spec['observation'].items())

@@ -26,8 +26,6 @@ def main(argv=None):
     parser.add_argument('--json', default=None, type=common.output_file)
     parser.add_argument('--no-progress', action='store_true')
     args = parser.parse_args(argv)
-    if args.episodes <= 0:
-        parser.error('--episodes must be positive')
     network = common.network_from_arguments(parser, args)
     measured = evaluation.evaluate_network(network, args.episodes, args.seed, progress=not args.no_progress,
                                            description=f'evaluate {args.network}')

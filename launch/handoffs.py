@@ -79,8 +79,6 @@ def main(argv=None):
     parser = _parser()
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
-    if args.episodes <= 0 or args.task_episodes <= 0:
-        parser.error('--episodes and --task-episodes must be positive')
     try:
         overrides = common.parse_overrides(args.set)
         tasks.make_config(args.concept, **overrides)

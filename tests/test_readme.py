@@ -36,7 +36,7 @@ def test_the_readme_is_short_and_its_tables_are_readable():
     assert len(readme.splitlines()) <= 250 and len(readme) <= 25_000
     cells = [cell for line in readme.splitlines() if line.startswith('|') for cell in line.split('|')]
     assert max(len(cell) for cell in cells) <= 300
-    assert not re.search(r'\bsessions?\b', readme, re.I)
+    # Its wording is checked with every other tracked file's (tests/test_project_text.py).
 
 
 def test_the_readme_links_only_to_files_that_exist():

@@ -203,8 +203,8 @@ class TRPO(core.VariableSource, core.Saveable):
                 raise ValueError(f'unknown variable {name!r}; known: {_VARIABLE_NAMES!r}')
         return out
 
-    # Checkpoints. Worker environments are not saved: a restored agent starts fresh
-    # episodes, as any restart of Baselines would.
+    # Checkpoints. The workers' running episodes are saved too; `restore(path, workers=True)` replays
+    # them, so that a resumed training run collects the batches the killed one would have.
 
     def save(self, path: str, run_state: Optional[Mapping[str, Any]] = None) -> None:
         """Writes params, value optimizer state, normalizer, RNG key, counters and the workers' rollouts

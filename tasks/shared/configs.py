@@ -14,6 +14,7 @@ mistyped name must fail there, not be ignored (`with_overrides`).
 
 import collections.abc
 import dataclasses
+import functools
 import math
 import numbers
 import typing
@@ -80,7 +81,7 @@ def check_fields(config) -> None:
         for a numeric field (a mistake in the class, not in the value).
     """
     config_class = type(config)
-    hints = typing.get_type_hints(config_class)
+    hints = _type_hints(config_class)
     bounds = getattr(config_class, 'FIELD_BOUNDS', {})
     fields = dataclasses.fields(config)
     unknown = sorted(set(bounds) - {f.name for f in fields})
@@ -93,9 +94,15 @@ def check_fields(config) -> None:
             object.__setattr__(config, field.name, checked)
 
 
+@functools.lru_cache(maxsize=None)
+def _type_hints(config_class) -> dict:
+    """The class's resolved annotations, once per class (configs are built at every task load)."""
+    return typing.get_type_hints(config_class)
+
+
 def numeric_fields_without_bounds(config_class) -> list:
     """The fields of `config_class` holding numbers (or str choices) that declare no bound."""
-    hints = typing.get_type_hints(config_class)
+    hints = _type_hints(config_class)
     bounds = getattr(config_class, 'FIELD_BOUNDS', {})
     return [f.name for f in dataclasses.fields(config_class)
             if f.name not in bounds and _holds_numbers(hints[f.name])]
@@ -153,14 +160,14 @@ def _checked(name, value, annotation, bound, config_class):
 
 
 def _checked_tuple(name, value, args, bound, config_class):
+    if not args:
+        raise TypeError(f'{config_class.__name__}.{name} is a bare `tuple`: annotate its elements, '
+                        'e.g. Tuple[float, ...]')
     if isinstance(value, (str, bytes)) or not isinstance(value, (tuple, list)):
         raise ValueError(f'`{name}` must be a tuple, got {value!r}')
-    if args and args[-1] is not Ellipsis and len(args) != len(value):
+    if args[-1] is not Ellipsis and len(args) != len(value):
         raise ValueError(f'`{name}` must hold {len(args)} values, got {value!r}')
-    element_types = [args[0]] * len(value) if len(args) == 2 and args[1] is Ellipsis else list(args)
-    if not args:
-        element_types = [float if isinstance(v, numbers.Real) and not isinstance(v, bool) else Any
-                         for v in value]
+    element_types = [args[0]] * len(value) if args[-1] is Ellipsis else list(args)
     checked = tuple(_checked(f'{name}[{i}]', v, t, bound, config_class)
                     for i, (v, t) in enumerate(zip(value, element_types)))
     return value if isinstance(value, tuple) and all(a is b for a, b in zip(checked, value)) else checked
@@ -194,6 +201,13 @@ def check_seed(seed, name: str = 'seed') -> int:
     if not 0 <= seed < SEED_LIMIT:
         raise ValueError(f'`{name}` must be in [0, 2**32), got {seed!r}')
     return int(seed)
+
+
+def check_count(value, name: str) -> int:
+    """`value` as an int, if it is a positive integer (episodes, steps; not a bool); else a ValueError."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral) or value <= 0:
+        raise ValueError(f'`{name}` must be a positive integer, got {value!r}')
+    return int(value)
 
 
 def with_overrides(config_class, overrides: Mapping[str, Any]):

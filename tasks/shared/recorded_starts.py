@@ -25,11 +25,23 @@ def to_arrays(physics_states, command: str = '', concept_weights=None) -> dict:
     ran the network they were recorded in."""
     if not physics_states:
         raise ValueError('no start states to save')
-    arrays = {name: np.stack([state[i] for state in physics_states]) for i, name in enumerate(_ARRAYS)}
+    arrays = stack_states(physics_states)
     arrays['format'] = np.array(FORMAT)
     arrays['command'] = np.array(command)
     arrays['concept_weights'] = np.array(json.dumps(concept_weights or {}, sort_keys=True))
     return arrays
+
+
+def stack_states(physics_states) -> dict:
+    """{'qpos', 'qvel', 'act'}: a row per state of `physics_states` ((qpos, qvel, act) tuples, as
+    `physics_state` returns); (0, 0) arrays for none."""
+    return {name: (np.stack([state[i] for state in physics_states]) if physics_states else np.zeros((0, 0)))
+            for i, name in enumerate(_ARRAYS)}
+
+
+def unstack_states(arrays) -> list:
+    """The (qpos, qvel, act) tuples `stack_states` stacked, copied out of `arrays`."""
+    return [tuple(arrays[name][k].copy() for name in _ARRAYS) for k in range(len(arrays['qpos']))]
 
 
 def _load(path: str) -> dict:

@@ -57,16 +57,15 @@ class FailedStartReplay:
         """The buffer, the running episode's start and the replay count, as named arrays (for a
         training checkpoint that resumes exactly)."""
         stored = list(self._buffer) + ([self._current] if self._current is not None else [])
-        arrays = {f'buffer_{name}': (np.stack([s[i] for s in stored]) if stored else np.zeros((0, 0)))
-                  for i, name in enumerate(('qpos', 'qvel', 'act'))}
+        arrays = {f'buffer_{name}': value for name, value in recorded_starts.stack_states(stored).items()}
         arrays['has_current'] = np.array(self._current is not None)
         arrays['replays'] = np.array(self.replays)
         return arrays
 
     def set_state(self, arrays) -> None:
         """Restores what `state` returned."""
-        rows = [tuple(arrays[f'buffer_{name}'][k].copy() for name in ('qpos', 'qvel', 'act'))
-                for k in range(len(arrays['buffer_qpos']))]
+        rows = recorded_starts.unstack_states(
+            {k[len('buffer_'):]: v for k, v in arrays.items() if k.startswith('buffer_')})
         self._current = rows.pop() if bool(arrays['has_current']) else None
         self._buffer.clear()
         self._buffer.extend(rows)
