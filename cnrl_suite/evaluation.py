@@ -31,7 +31,8 @@ class NetworkEvaluation:
     `failures` counts failed episodes by the episode's outcome; `failure_causes` by the last control
     concept to fail and how (`'lift: prism_tipped'`), `failures_by_concept` by that concept alone.
     `failed_episodes` holds each failure's index in the run, its cause and every activation that ended
-    in it, in order (`[concept, how, steps]`), so that the episode can be replayed onto a timeline.
+    in it, in order (`[concept, how, steps, what was measured]`), so that the episode can be replayed
+    onto a timeline.
     `activation_outcomes` counts, per concept, how its activations ended.
     """
     seed: int
@@ -154,7 +155,7 @@ def evaluate_network(network, episodes: int, seed: int, progress: bool = False,
             by_concept[cause.partition(':')[0]] += 1
             failed_episodes.append(dict(episode=index, outcome=summary.outcome.value,
                                         env_steps=summary.env_steps, cause=cause,
-                                        ended=[[t.concept, t.how, t.steps] for t in terminations]))
+                                        ended=[[t.concept, t.how, t.steps, t.detail] for t in terminations]))
         activations.update(summary.activations)
         concept_steps.update(summary.concept_steps)
     seconds = time.perf_counter() - start

@@ -53,11 +53,18 @@ class Termination:
     steps: int  # How many environment steps the activation ran.
     # A concept below the root cut short by the environment's episode end (its reason is the episode's).
     episode_end: bool = False
+    # The measured quantities behind the reason, e.g. "tilt 17.2 degrees > 15 degrees" ('' for a success).
+    detail: str = ''
 
     @property
     def how(self) -> str:
         """How it ended, in words for logs: the reason, or the episode's reason when that cut it short."""
         return f"the episode's {self.reason.value}" if self.episode_end else self.reason.value
+
+    @property
+    def description(self) -> str:
+        """`how` with what was measured: "prism_tipped (tilt 17.2 degrees > 15 degrees)"."""
+        return f'{self.how} ({self.detail})' if self.detail else self.how
 
 
 @dataclasses.dataclass
@@ -94,7 +101,8 @@ class HierarchicalLoop:
         selector, as a share of the selector's best step reward (its definition's `reward_bounds`).
         0 is the paper's: the no-op step's discount alone, which costs the choice only 1 - gamma of its
         value.
-      logger: optional object with `write(dict)`, told of every step, decision and episode end.
+      logger: optional object with `write(dict)`, told of every step, decision and episode end, and of
+        ends between steps (a selector with no valid child).
       keep_trace: keep per-step records (for the timeline and tests); off saves memory in training.
     """
 
@@ -226,7 +234,11 @@ class HierarchicalLoop:
             if top is not None:
                 legal = self.legal_actions(top)
                 if not legal.any():
-                    self._end_activations(len(self._stack) - 1, Outcome.NO_VALID_CHILD)
+                    ended = self._end_activations(len(self._stack) - 1, Outcome.NO_VALID_CHILD,
+                                                  detail=self._end_detail(top, Outcome.NO_VALID_CHILD))
+                    self._write(kind='terminations', step=self._episode_step, terminations=ended)
+                    if self._episode_over:
+                        self._finish_episode()
                     if self._ended(stop_at):
                         return 'ended'
                     continue
@@ -287,15 +299,19 @@ class HierarchicalLoop:
             self._episode_over = True
             self._outcome = self.environment.task.outcome  # A ConceptTask says how its episode ended.
             # Every activation still running ends with it: a time limit names the concepts it cut short.
-            terminations.extend(self._end_activations(0, self._outcome, by_episode_end=True))
+            terminations.extend(self._end_activations(0, self._outcome, by_episode_end=True,
+                                                      detail=self._episode_end_detail()))
         sim_time = float(self.environment.physics.data.time) - self._start_time
         record = StepRecord(self._episode_step, sim_time, path, action, rewards, terminations)
         if self.keep_trace:
             self.trace.append(record)
         self._write(kind='step', record=record, world=self.world)
         if self._episode_over:
-            self.episodes += 1
-            self._write(kind='episode', summary=self.summary())
+            self._finish_episode()
+
+    def _finish_episode(self):
+        self.episodes += 1
+        self._write(kind='episode', summary=self.summary())
 
     def _check_terminations(self) -> List[Termination]:
         """Ends, from the root's children down, the first activation whose end condition holds."""
@@ -303,8 +319,37 @@ class HierarchicalLoop:
             activation = self._stack[depth]
             reason = self._end_reason(activation)
             if reason is not None:
-                return self._end_activations(depth, reason)
+                return self._end_activations(depth, reason, detail=self._end_detail(activation, reason))
         return []
+
+    def _end_detail(self, activation: Activation, reason: Outcome) -> str:
+        """The measured quantities behind `activation`'s end for `reason`, in words."""
+        node = activation.node
+        if reason is Outcome.TIME_LIMIT:
+            return str(concept_module.Measurement('steps', activation.steps, '>=', node.step_limit))
+        if reason is Outcome.CHOSEN_OUTSIDE_REGION:
+            return self._start_refusal(node)
+        if reason is Outcome.NO_VALID_CHILD:
+            return '; '.join(f'{child}: {self._start_refusal(self.network[child])}' for child in node.children)
+        if reason is Outcome.SUCCESS:
+            return ''
+        return ' and '.join(str(m) for m in node.validity.measure(reason, self.world, activation.context))
+
+    def _start_refusal(self, node) -> str:
+        """Why `node` may not start now, in words."""
+        refusal = node.validity.start_refusal(self.world)
+        if refusal is None and node.is_selector and not self.can_start(node):
+            return 'no child may start'
+        return refusal or 'may start'
+
+    def _episode_end_detail(self) -> str:
+        """The measured quantities behind the environment's episode end."""
+        task, outcome = self.environment.task, self._outcome
+        if outcome is Outcome.TIME_LIMIT:
+            return str(concept_module.Measurement('steps', task.steps_taken, '>=', task.definition.step_limit))
+        if outcome is Outcome.SUCCESS:
+            return ''
+        return ' and '.join(str(m) for m in task.definition.measure(outcome, self.world, task.context))
 
     def _end_reason(self, activation: Activation) -> Optional[Outcome]:
         if activation.outside_region:
@@ -319,10 +364,11 @@ class HierarchicalLoop:
             return Outcome.TIME_LIMIT
         return None
 
-    def _end_activations(self, depth: int, reason: Outcome,
-                         by_episode_end: bool = False) -> List[Termination]:
+    def _end_activations(self, depth: int, reason: Outcome, by_episode_end: bool = False,
+                         detail: str = '') -> List[Termination]:
         """Pops the activation at `depth` and all above it; its parent will pick again. With
-        `by_episode_end` the environment's episode ended them (`depth` 0, `reason` its outcome)."""
+        `by_episode_end` the environment's episode ended them (`depth` 0, `reason` its outcome).
+        `detail` is what was measured, for each of them that did not succeed."""
         ended = []
         for activation in reversed(self._stack[depth:]):
             # Those above the one that ended go with it, as successes if they had reached their goal.
@@ -331,7 +377,8 @@ class HierarchicalLoop:
             if above and activation.node.definition.succeeded(self.world, activation.context):
                 own = Outcome.SUCCESS
             ended.append(Termination(self._episode_step, activation.node.name, own, activation.steps,
-                                     episode_end=by_episode_end and above))
+                                     episode_end=by_episode_end and above,
+                                     detail='' if own is Outcome.SUCCESS else detail))
         self.last_terminations.extend(ended)
         del self._stack[depth:]
         if self._stack:
@@ -347,6 +394,17 @@ class HierarchicalLoop:
     def _write(self, **event):
         if self.logger is not None:
             self.logger.write(event)
+
+
+class Loggers:
+    """Several loop loggers told of the same events, in order (a timeline and a video of one run)."""
+
+    def __init__(self, loggers):
+        self.loggers = list(loggers)
+
+    def write(self, event):
+        for logger in self.loggers:
+            logger.write(event)
 
 
 def loop_at_episode(network, seed: int, first_episode: int = 0) -> HierarchicalLoop:

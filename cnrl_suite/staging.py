@@ -80,6 +80,14 @@ class Staging1Concept(concept.ConceptDefinition):
             return concept.Outcome.PRISM_OFF_TABLE  # Staging-1 is for a prism resting on the table.
         return None
 
+    def measure(self, outcome, world, context):
+        if outcome is concept.Outcome.PRISM_TIPPED:
+            return (concept.tilt(world, self.config.tip_limit),)
+        if outcome is concept.Outcome.PRISM_OFF_TABLE:
+            return (concept.Measurement('prism above the table', float(world.prism_pos[2] - constants.PRISM_HALF_SIZE[2]),
+                                        '>', 0.01, 'm'),)
+        return ()
+
 
 class Staging2Concept(concept.ConceptDefinition):
     """Carries the held prism to the working area above the cube (where Stack starts)."""
@@ -122,6 +130,14 @@ class Staging2Concept(concept.ConceptDefinition):
         if geometry.distance(world.pinch_pos, world.prism_pos) > self.config.hand_distance_max:
             return concept.Outcome.HAND_TOO_FAR
         return None
+
+    def measure(self, outcome, world, context):
+        if outcome is concept.Outcome.PRISM_TOUCHED_TABLE:
+            return (concept.Measurement('prism-table contacts', float(world.contacts[world_module.CONTACT_PRISM_TABLE]),
+                                        '>', 0),)
+        if outcome is concept.Outcome.HAND_TOO_FAR:
+            return (concept.hand_distance(world, self.config.hand_distance_max),)
+        return ()
 
     def can_start(self, world):
         return self._lift.succeeded(world, {}) and super().can_start(world)

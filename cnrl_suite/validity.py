@@ -1,7 +1,7 @@
 """Validity regions: where a concept may start and keep running, in training and in deployment."""
 
 import dataclasses
-from typing import Optional
+from typing import Optional, Tuple
 
 from tasks.shared import concept as concept_module
 
@@ -38,6 +38,20 @@ class ValidityRegion:
     def exit_reason(self, world, context) -> Optional[concept_module.Outcome]:
         """The failure terminal that puts `world` outside the region, or None inside it."""
         return self._definition.failure(world, context)
+
+    def measure(self, outcome, world, context) -> Tuple[concept_module.Measurement, ...]:
+        """The measured quantities behind exit reason `outcome`, against this region's limits."""
+        return self._definition.measure(outcome, world, context)
+
+    def start_refusal(self, world) -> Optional[str]:
+        """Why the concept may not start in `world`, in words (None where it may)."""
+        context = self._start.begin(world)
+        failure = self._start.failure(world, context)
+        if failure is not None:
+            return concept_module.explain(failure, self._start.measure(failure, world, context))
+        if self._start.succeeded(world, context):
+            return 'already at its goal'
+        return None if self._start.can_start(world) else 'outside the region where it may start'
 
     def contains(self, world, context) -> bool:
         return self.exit_reason(world, context) is None

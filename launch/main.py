@@ -7,7 +7,7 @@ children, with DQN over frozen children (the paper's no-op variant for children 
 validity region, and evaluations without masks): first the multilevel network's Grasp selector over
 Orient and Lift, until its first evaluation at 95% success, then the root over Staging-1, that Grasp,
 Staging-2 and Stack. It evaluates the trained network on 100 randomized episodes (masking such
-children, as a deployed network does), records one episode as a rerun timeline and renders it to a video,
+children, as a deployed network does), records one episode as a rerun timeline and a video in one run,
 benchmarks every task against the raw MuJoCo ceiling and renders each task's start state; then it says
 where each output is.
 Concepts default to the learned ones shipped in `assets/weights/` (the scripted ones if any of Orient,
@@ -21,6 +21,7 @@ import os
 from agents.dqn import config as dqn_config
 from cnrl_suite import benchmark
 from cnrl_suite import evaluation
+from cnrl_suite import hierarchy
 from cnrl_suite import learned
 from cnrl_suite import library
 from cnrl_suite import rendering
@@ -54,13 +55,13 @@ def _train_selectors(args, concepts, out):
     """Grasp until its first evaluation at 95%, then the root over it; returns both results."""
     base = training.SelectorTrainingConfig(network='multilevel', concepts=concepts,
                                            max_env_steps=args.max_env_steps)
-    print(f'1/7 training the Grasp selector over {concepts} Orient and Lift (until 95% success, at most '
+    print(f'1/6 training the Grasp selector over {concepts} Orient and Lift (until 95% success, at most '
           f'{args.max_env_steps} transitions)')
     grasp_config = dataclasses.replace(base, selector=library.GRASP, stop_at_target=True)
     grasp = training.train_selector(grasp_config, GRASP_DQN, os.path.join(out, 'grasp_selector'), args.seed,
                                     progress_bar=True)
     _describe('Grasp', grasp)
-    print(f'2/7 training the root selector over it ({args.max_env_steps} transitions)')
+    print(f'2/6 training the root selector over it ({args.max_env_steps} transitions)')
     root_config = dataclasses.replace(base, grasp_checkpoint=grasp.checkpoint)
     root = training.train_selector(root_config, ROOT_DQN, os.path.join(out, 'selector'), args.seed,
                                    progress_bar=True)
@@ -71,7 +72,7 @@ def _train_selectors(args, concepts, out):
 def _evaluate(args, concepts, out, checkpoints, policies) -> str:
     """The trained network on episodes no training drew; returns the evaluation's JSON path."""
     evaluation_seed = seeding.derive(args.seed, 'evaluation')
-    print(f'3/7 evaluating the trained network on {EVALUATION_EPISODES} episodes (`launch.evaluate --seed '
+    print(f'3/6 evaluating the trained network on {EVALUATION_EPISODES} episodes (`launch.evaluate --seed '
           f'{evaluation_seed}` with these checkpoints repeats it)')
     network = library.build('multilevel', concepts, invalid_child='mask', **policies)
     measured = evaluation.evaluate_network(network, EVALUATION_EPISODES, evaluation_seed)
@@ -84,15 +85,15 @@ def _evaluate(args, concepts, out, checkpoints, policies) -> str:
 
 
 def _record(args, concepts, out, policies):
-    """One more episode, as a rerun timeline and as a video; returns their paths."""
+    """One more episode, as a rerun timeline (with the front camera) and as a video; returns their paths."""
     seed = seeding.derive(args.seed, 'recording')
-    print(f'4/7 recording one episode (seed {seed})')
-    recording = os.path.join(out, 'episode.rrd')
-    timeline.record_episodes(library.build('multilevel', concepts, **policies), seed, recording,
-                             recording_name=f'multilevel-{concepts}-seed{seed}')
-    print('5/7 rendering the same episode to a video')
-    episode_video = os.path.join(out, 'episode.mp4')
-    video.render_episode(library.build('multilevel', concepts, **policies), seed, episode_video)
+    print(f'4/6 recording one episode (seed {seed}) as a rerun timeline and a video')
+    recording, episode_video = os.path.join(out, 'episode.rrd'), os.path.join(out, 'episode.mp4')
+    loop = hierarchy.loop_at_episode(library.build('multilevel', concepts, **policies), seed)
+    frames = video.EpisodeVideo(loop.environment)
+    timeline.record_loop(loop, recording, recording_name=f'multilevel-{concepts}-seed{seed}', camera='front',
+                         loggers=[frames])
+    frames.save(episode_video)
     return recording, episode_video
 
 
@@ -110,12 +111,12 @@ def main(argv=None):
     policies = learned.dqn_selector_policies(checkpoints, 'multilevel', concepts)
     evaluation_json = _evaluate(args, concepts, out, checkpoints, policies)
     recording, episode_video = _record(args, concepts, out, policies)
-    print('6/7 benchmarking the environments')
+    print('5/6 benchmarking the environments')
     bench_json = os.path.join(out, 'bench_env.json')
     figures = benchmark.benchmark_tasks(steps=args.bench_steps)
     print(benchmark.format_table(figures))
     common.write_json(bench_json, figures)
-    print('7/7 rendering start frames')
+    print('6/6 rendering start frames')
     frames = rendering.render_start_frames(os.path.join(out, 'frames'))
     print('\noutputs:')
     print(f'  learning curves:  {os.path.join(out, "selector", "learning_curve.png")} (root), '

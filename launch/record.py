@@ -5,10 +5,13 @@
   python -m launch.record ... --serve        # also serve the recording over gRPC
   python -m launch.record ... --selector-checkpoint runs/selector/dqn.npz   # a trained root selector
   python -m launch.record ... --seed 2000 --episode 140   # episode 140 of an evaluation run at seed 2000
+  python -m launch.record ... --camera front   # also the front camera's image at every step
 
-Each environment step is on the `step` and `sim_time` timelines with the active concept path at every
-level, each concept's activation, every selector's decisions with scores and masks, rewards,
-terminations and reasons, and the 3D scene; scrub it in the viewer to see which concept moved the arm.
+The recording opens with its own layout: the active concept at every level as lanes over time, the 3D
+scene (MuJoCo's meshes and the labelled goals), the camera image with `--camera`, a log of decisions
+(each child's score, the masked ones marked) and of ends (with the measured quantity behind each, e.g.
+"tilt 17.2 degrees > 15 degrees"), each selector's scores and reward, and the joint commands. Rows are on
+the `step`, `sim_time` and `episode` timelines; episodes follow one another without overlapping.
 
 `--episode K` records from the K-th episode (counting from 0) of a run at `--seed`: the ones before it
 run unrecorded, so that, with the same network flags, it is the episode `launch.evaluate` lists as
@@ -30,6 +33,8 @@ def main(argv=None):
     parser.add_argument('--episode', type=common.non_negative, default=0,
                         help='the first episode to record, counting from 0 (those before it run unrecorded)')
     parser.add_argument('--out', type=common.output_file, required=True, help='the .rrd file to write')
+    parser.add_argument('--camera', choices=('front', 'side', 'top_down'), default=None,
+                        help="also log this camera's rendered image at every step (slower: about 30 ms a step)")
     parser.add_argument('--spawn', action='store_true', help='also spawn the rerun viewer')
     parser.add_argument('--serve', action='store_true', help='also serve the recording over gRPC')
     args = parser.parse_args(argv)
@@ -37,7 +42,7 @@ def main(argv=None):
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     _, summaries = timeline.record_episodes(
         network, args.seed, args.out, args.episodes, args.episode, args.spawn, args.serve,
-        recording_name=f'{args.network}-{args.concepts}-seed{args.seed}')
+        recording_name=f'{args.network}-{args.concepts}-seed{args.seed}', camera=args.camera)
     for i, summary in enumerate(summaries, start=args.episode):
         print(f'episode {i}: {summary.outcome.value} in {summary.env_steps} steps, '
               f'activations {summary.activations}')

@@ -61,6 +61,14 @@ class GraspConcept(concept.ConceptDefinition):
             finger_line_angles=orient_features['finger_line_angles'],
             pinch_to_goal=orient_features['pinch_to_goal'])
 
+    def measure(self, outcome, world, context):
+        del context  # Unused.
+        if outcome is concept.Outcome.PRISM_TIPPED:
+            return (concept.tilt(world, self.config.tip_limit),)
+        if outcome is concept.Outcome.HAND_TOO_FAR:
+            return (concept.hand_distance(world, self.config.hand_distance_max),)
+        return ()
+
     def reward(self, world, context, t):
         del t  # Unused.
         if self.lift.succeeded(world, context):

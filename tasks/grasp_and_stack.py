@@ -141,6 +141,16 @@ class GraspAndStackConcept(concept.ConceptDefinition):
             return concept.Outcome.PRISM_OFF_TABLE
         return None
 
+    def measure(self, outcome, world, context):
+        del context  # Unused.
+        if outcome is not concept.Outcome.PRISM_OFF_TABLE:
+            return ()
+        off_centre = world.prism_pos[:2] - _WORKSPACE_CENTRE_XY
+        radius = concept.Measurement('prism off the workspace centre', float(np.sqrt(off_centre @ off_centre)),
+                                     '>', self.config.workspace_radius, 'm')
+        height = concept.Measurement('prism height', float(world.prism_pos[2]), '<', -0.05, 'm')
+        return tuple(m for m in (radius, height) if m.holds)
+
 
 def start_state(config: GraspAndStackConfig):
     """Props on the table, the open hand somewhere in the start area above the workspace."""

@@ -193,6 +193,23 @@ class LiftConcept(concept.ConceptDefinition):
             return concept.Outcome.GRASP_MISSED
         return None
 
+    def measure(self, outcome, world, context):
+        c, o = self.config, concept.Outcome
+        if outcome is o.PRISM_TIPPED and c.tip_limit is not None:
+            return (concept.tilt(world, c.tip_limit),)
+        if outcome is o.PRISM_LEFT_CYLINDER:
+            drift = world.prism_pos[:2] - context['prism_start_xy']
+            return (concept.Measurement('prism drift', float(np.sqrt(drift @ drift)), '>', c.cylinder_radius,
+                                        'm'),)
+        if outcome is o.HAND_TOO_FAR:
+            return (concept.hand_distance(world, c.hand_distance_max),)
+        if outcome is o.HAND_TOO_LOW and c.hand_below_prism is not None:
+            return (concept.Measurement('hand below the prism', float(world.prism_pos[2] - world.pinch_pos[2]),
+                                        '>', c.hand_below_prism, 'm'),)
+        if outcome is o.GRASP_MISSED:
+            return (concept.Measurement('fingertip gap', self.pinch(world), '<', c.missed_grasp_pinch, 'm'),)
+        return ()
+
     def reward(self, world, context, t):
         del context  # Unused.
         c = self.config

@@ -147,6 +147,22 @@ class OrientConcept(concept.ConceptDefinition):
             return concept.Outcome.DESCENDED_MISALIGNED
         return None
 
+    def measure(self, outcome, world, context):
+        c, o = self.config, concept.Outcome
+        d, theta_xy, _ = self.errors(world)
+        if outcome is o.HAND_TOO_FAR:
+            return (concept.Measurement('distance to the goal', d, '>', c.d_max, 'm'),)
+        if outcome is o.PRISM_TIPPED:
+            return (concept.tilt(world, c.tip_limit),)
+        if outcome is o.TURNED_AWAY and c.turn_away_margin is not None:
+            return (concept.Measurement('finger line off the prism', theta_xy, '>',
+                                        context['theta_xy_start'] + c.turn_away_margin, 'degrees'),)
+        if outcome is o.DESCENDED_MISALIGNED and c.misaligned_height is not None:
+            return (concept.Measurement('finger line off the prism', theta_xy, '>', c.misaligned_angle, 'degrees'),
+                    concept.Measurement('height above the goal', float(world.pinch_pos[2] - self.goal(world)[2]),
+                                        '<', c.misaligned_height, 'm'))
+        return ()
+
     def reward(self, world, context, t):
         del context  # Unused.
         c = self.config

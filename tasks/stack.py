@@ -161,6 +161,26 @@ class StackConcept(concept.ConceptDefinition):
                 return concept.Outcome.DESCENDED_MISALIGNED
         return None
 
+    def measure(self, outcome, world, context):
+        del context  # Unused.
+        c, o = self.config, concept.Outcome
+        to_cube = world.cube_top_pos - world.prism_bottom_pos
+        if outcome is o.PRISM_TOO_FAR_FROM_CUBE:
+            return (concept.Measurement('prism to the cube top', float(np.sqrt(to_cube @ to_cube)), '>', c.d_max,
+                                        'm'),)
+        if outcome is o.PRISM_TOUCHED_TABLE:
+            return (concept.Measurement('prism-table contacts', float(world.contacts[world_module.CONTACT_PRISM_TABLE]),
+                                        '>', 0),)
+        if outcome is o.DESCENDED_MISALIGNED and c.misaligned_height is not None:
+            offset = concept.Measurement('prism off the cube top', float(np.sqrt(to_cube[:2] @ to_cube[:2])), '>',
+                                         c.misaligned_offset, 'm')
+            angle = concept.Measurement('finger line off the cube', self.errors(world)[1], '>', c.misaligned_angle,
+                                        'degrees')
+            height = concept.Measurement('height above the cube top', float(-to_cube[2]), '<', c.misaligned_height,
+                                         'm')
+            return tuple(m for m in (offset, angle) if m.holds)[:1] + (height,)
+        return ()
+
     def reward(self, world, context, t):
         del context  # Unused.
         c = self.config

@@ -9,8 +9,10 @@ in its task is valid in a network without glue code.
 
 import abc
 import collections
+import dataclasses
 import enum
-from typing import Any, Mapping, Optional
+import operator
+from typing import Any, Mapping, Optional, Tuple
 
 from dm_env import specs
 import numpy as np
@@ -43,6 +45,53 @@ class Outcome(str, enum.Enum):
     @property
     def is_failure(self) -> bool:
         return self not in (Outcome.SUCCESS, Outcome.TIME_LIMIT)
+
+
+_RELATIONS = {'>': operator.gt, '<': operator.lt, '>=': operator.ge}
+
+
+@dataclasses.dataclass(frozen=True)
+class Measurement:
+    """A measured quantity against the limit it crossed: why a run ended, in numbers a person can check.
+
+    `str` gives e.g. "tilt 17.2 degrees > 15 degrees".
+    """
+    quantity: str
+    value: float
+    relation: str  # One of '>', '<', '>='.
+    limit: float
+    unit: str = ''
+
+    def __post_init__(self):
+        if self.relation not in _RELATIONS:
+            raise ValueError(f'`relation` must be one of {sorted(_RELATIONS)}, got {self.relation!r}')
+
+    @property
+    def holds(self) -> bool:
+        """Whether the value is across the limit (so that this measurement explains an end)."""
+        return _RELATIONS[self.relation](float(self.value), float(self.limit))
+
+    def __str__(self):
+        unit = f' {self.unit}' if self.unit else ''
+        return f'{self.quantity} {self.value:.3g}{unit} {self.relation} {self.limit:.3g}{unit}'
+
+
+def explain(outcome: 'Outcome', measurements: Tuple[Measurement, ...] = ()) -> str:
+    """An outcome in words with the measurements behind it: "prism_tipped: tilt 17.2 degrees > 15 degrees"."""
+    if not measurements:
+        return outcome.value
+    return f'{outcome.value}: ' + ' and '.join(str(m) for m in measurements)
+
+
+def tilt(world, limit: float) -> Measurement:
+    """The prism's tilt from upright against `limit`, in degrees."""
+    return Measurement('tilt', geometry.tilt_degrees(world.prism_xmat), '>', limit, 'degrees')
+
+
+def hand_distance(world, limit: float) -> Measurement:
+    """The pinch point's distance from the prism's centre against `limit`, in metres."""
+    return Measurement('hand-prism distance', geometry.distance(world.pinch_pos, world.prism_pos), '>',
+                       limit, 'm')
 
 
 ARM_JOINTS = tuple(range(constants.NUM_ARM_JOINTS))
@@ -144,6 +193,12 @@ class ConceptDefinition(abc.ABC):
     @abc.abstractmethod
     def failure(self, world: world_module.WorldState, context) -> Optional[Outcome]:
         """The failure terminal that holds, if any: the state has left the concept's validity region."""
+
+    def measure(self, outcome: Outcome, world: world_module.WorldState, context) -> Tuple[Measurement, ...]:
+        """The measurements behind failure terminal `outcome` in `world`: each holds when `failure`
+        returns `outcome`. Empty for an outcome the definition does not measure."""
+        del outcome, world, context  # A definition with failure terminals measures them.
+        return ()
 
     def can_start(self, world: world_module.WorldState) -> bool:
         """Whether the concept may be activated in `world` (its validity region for starting)."""

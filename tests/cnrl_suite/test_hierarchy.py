@@ -1,5 +1,8 @@
 """The hierarchical loop: nesting, masking, validity exits, SMDP rewards, counts, the no-op variant."""
 
+import re
+import types
+
 import numpy as np
 import pytest
 
@@ -79,6 +82,8 @@ def test_validity_exit_mid_run_returns_control_to_the_parent():
     loop.advance(max_steps=1)
     ends = [(t.concept, t.reason) for t in loop.trace[-1].terminations]
     assert ends == [('lift', Outcome.PRISM_LEFT_CYLINDER)]
+    assert re.fullmatch(r'prism_left_cylinder \(prism drift 0\.0[5-6]\d* m > 0\.04 m\)',
+                        loop.trace[-1].terminations[0].description)
     assert loop.active_path == ('grasp_and_stack', 'grasp')
     assert loop.pending_selector().node.name == 'grasp'
 
@@ -95,6 +100,25 @@ def test_the_episode_time_limit_ends_the_concepts_it_cuts_short():
     assert [t.concept for t in loop.last_terminations] == ['staging_1', 'orient', 'grasp', 'grasp_and_stack']
     assert [t.how for t in loop.trace[-1].terminations] == [
         "the episode's time_limit", "the episode's time_limit", 'time_limit']
+    assert [t.description for t in loop.trace[-1].terminations] == [
+        "the episode's time_limit (steps 30 >= 30)", "the episode's time_limit (steps 30 >= 30)",
+        'time_limit (steps 30 >= 30)']
+
+
+def test_a_selector_with_no_valid_child_ends_the_episode_and_says_why():
+    loop, events = _loop(), []
+    loop.logger = types.SimpleNamespace(write=events.append)
+    loop.reset()
+    half = np.radians(40.0) / 2  # Tipped 40 degrees about x: no child of the root may run.
+    helpers.move_prism(loop.environment, loop.world.prism_pos + [0., 0., 0.01], (np.cos(half), np.sin(half), 0, 0))
+    assert loop.advance() == 'episode_end'
+    assert loop.outcome is Outcome.NO_VALID_CHILD and loop.episodes == 1
+    assert [e['kind'] for e in events[-2:]] == ['terminations', 'episode']
+    (end,) = events[-2]['terminations']
+    assert (end.concept, end.reason) == ('grasp_and_stack', Outcome.NO_VALID_CHILD)
+    tilt = r'prism_tipped: tilt \d+(\.\d+)? degrees > 15 degrees'
+    assert re.fullmatch(rf'staging_1: {tilt}; grasp: {tilt}; staging_2: prism_touched_table: prism-table '
+                        rf'contacts 1 > 0; stack: prism_too_far_from_cube: .*', end.detail), end.detail
 
 
 def test_selector_environment_accumulates_discounted_reward_and_discounts_by_duration():

@@ -48,6 +48,18 @@ def test_record_writes_a_recording(tmp_path):
     assert 'episode 0:' in result.stdout
 
 
+def test_bench_recording_reports_each_configuration_against_the_loop_alone(tmp_path):
+    out = tmp_path / 'recording.json'
+    result = _run('launch.bench_recording', '--concepts', 'scripted', '--episodes', '1', '--rounds', '1',
+                  '--json', str(out))
+    figures = json.loads(out.read_text())
+    assert list(figures) == ['loop alone', 'timeline', 'timeline + front camera', 'video',
+                             'timeline + front camera + video']
+    assert figures['loop alone']['ratio'] == 1.0  # Figures are reported, never judged: no timing asserts.
+    assert all(f['ms_per_step'] > 0 for f in figures.values())
+    assert 'x loop alone' in result.stdout
+
+
 def test_record_replays_a_failed_episode_that_evaluate_lists(tmp_path):
     # The scripted network's second episode at seed 5 fails here (Staging-2 puts the prism on the table).
     out = tmp_path / 'eval.json'
@@ -56,6 +68,7 @@ def test_record_replays_a_failed_episode_that_evaluate_lists(tmp_path):
     failed = json.loads(out.read_text())['failed_episodes']
     assert [f['episode'] for f in failed] == [1]
     assert failed[0]['ended'][-1][:2] == ['grasp_and_stack', failed[0]['outcome']]
+    assert failed[0]['ended'][-1][3].startswith('staging_1: prism_tipped: tilt ')  # What each child met.
     assert f'1 ({failed[0]["cause"]})' in result.stdout
     recording = tmp_path / 'failed.rrd'
     replay = _run('launch.record', '--network', 'multilevel', '--concepts', 'scripted', '--seed', '5',
