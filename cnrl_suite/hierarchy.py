@@ -327,8 +327,8 @@ class HierarchicalLoop:
         node = activation.node
         if reason is Outcome.TIME_LIMIT:
             return str(concept_module.Measurement('steps', activation.steps, '>=', node.step_limit))
-        if reason is Outcome.CHOSEN_OUTSIDE_REGION:
-            return self._start_refusal(node)
+        if reason is Outcome.CHOSEN_OUTSIDE_REGION:  # Why it could not start (when chosen, mostly).
+            return node.validity.start_refusal(self.world) or ''
         if reason is Outcome.NO_VALID_CHILD:
             return '; '.join(f'{child}: {self._start_refusal(self.network[child])}' for child in node.children)
         if reason is Outcome.SUCCESS:
@@ -368,7 +368,8 @@ class HierarchicalLoop:
                          detail: str = '') -> List[Termination]:
         """Pops the activation at `depth` and all above it; its parent will pick again. With
         `by_episode_end` the environment's episode ended them (`depth` 0, `reason` its outcome).
-        `detail` is what was measured, for each of them that did not succeed."""
+        `detail` is what was measured; those above the one at `depth` that did not succeed say whose
+        end it was."""
         ended = []
         for activation in reversed(self._stack[depth:]):
             # Those above the one that ended go with it, as successes if they had reached their goal.
@@ -376,9 +377,13 @@ class HierarchicalLoop:
             own = reason
             if above and activation.node.definition.succeeded(self.world, activation.context):
                 own = Outcome.SUCCESS
+            own_detail = detail
+            if own is Outcome.SUCCESS:
+                own_detail = ''
+            elif above and detail and not by_episode_end:
+                own_detail = f"{self._stack[depth].node.name}'s: {detail}"
             ended.append(Termination(self._episode_step, activation.node.name, own, activation.steps,
-                                     episode_end=by_episode_end and above,
-                                     detail='' if own is Outcome.SUCCESS else detail))
+                                     episode_end=by_episode_end and above, detail=own_detail))
         self.last_terminations.extend(ended)
         del self._stack[depth:]
         if self._stack:

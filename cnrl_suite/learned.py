@@ -9,6 +9,7 @@ import functools
 import hashlib
 import json
 import os
+from typing import Optional
 
 from dm_env import specs
 import numpy as np
@@ -65,7 +66,7 @@ class TRPOConceptPolicy:
 
 
 def dqn_selector_policies(checkpoints, network_name: str, concept_source: str,
-                          invalid_child: str = 'mask') -> dict:
+                          invalid_child: str = 'mask', weights_dir: Optional[str] = None) -> dict:
     """`library.build` keyword arguments that give each selector in `checkpoints` ({name: path}) the
     greedy DQN policy of its `train_selector` checkpoint; selectors left out (or None) keep their rules.
 
@@ -79,7 +80,7 @@ def dqn_selector_policies(checkpoints, network_name: str, concept_source: str,
     if not given:
         return {}
     # One network serves every selector's specs: building it loads the concepts and an environment.
-    network = library.build(network_name, concept_source, invalid_child=invalid_child)
+    network = library.build(network_name, concept_source, invalid_child=invalid_child, weights_dir=weights_dir)
     loop = hierarchy.HierarchicalLoop(network, keep_trace=False)
     return {keywords[selector]: DQNSelectorPolicy(dqn_agent.DQN.from_checkpoint(
         path, hierarchy.SelectorEnvironment(loop, selector))) for selector, path in given.items()}

@@ -1,6 +1,8 @@
 """The paper's two concept networks, ready-made: `flat` (one selector over five children) and
 `multilevel` (a selector over Staging-1, Grasp, Staging-2 and Stack, Grasp over Orient and Lift)."""
 
+from typing import Optional
+
 from dm_env import specs
 import numpy as np
 
@@ -68,8 +70,9 @@ def scripted_control_concepts():
     ]
 
 
-def control_concepts(source: str, regions: str = 'deployment'):
-    """Orient, Lift and Stack from `source`, with their `regions` validity regions."""
+def control_concepts(source: str, regions: str = 'deployment', weights_dir: Optional[str] = None):
+    """Orient, Lift and Stack from `source`, with their `regions` validity regions; learned ones from
+    `weights_dir` (default the shipped weights, `learned.WEIGHTS_DIR`)."""
     if regions not in REGIONS:
         raise ValueError(f'unknown validity regions {regions!r}; valid choices are {", ".join(REGIONS)}')
     if source == 'scripted':
@@ -77,7 +80,7 @@ def control_concepts(source: str, regions: str = 'deployment'):
     elif source in ('learned', 'mixed'):
         from cnrl_suite import learned  # pylint: disable=g-import-not-at-top
         fallback = {c.name: c for c in scripted_control_concepts()} if source == 'mixed' else None
-        out = learned.learned_control_concepts(fallback=fallback)
+        out = learned.learned_control_concepts(weights_dir or learned.WEIGHTS_DIR, fallback=fallback)
     else:
         raise ValueError(f'unknown concept source {source!r}; valid sources are {", ".join(CONCEPT_SOURCES)}')
     if regions == 'deployment':
@@ -129,10 +132,12 @@ def _invalid_child(invalid_child, selector: str) -> str:
 
 
 def multilevel(concept_source: str = 'scripted', root_policy=None, grasp_policy=None,
-               invalid_child='mask', regions='deployment') -> network_module.ConceptNetwork:
+               invalid_child='mask', regions='deployment',
+               weights_dir: Optional[str] = None) -> network_module.ConceptNetwork:
     """The paper's two-level network. Policies default to the fixed rules; `invalid_child` is 'mask'
     or 'noop' for both selectors, or {selector name: mode} (those left out mask); `regions` is
-    'deployment' or 'training' (`REGIONS`)."""
+    'deployment' or 'training' (`REGIONS`); learned concepts come from `weights_dir` (default the
+    shipped ones)."""
     grasp_policy = grasp_policy or rule_selector(
         GRASP_CHILDREN, lambda world, legal: _first_legal(_grasp_order(world), GRASP_CHILDREN, legal))
     root_policy = root_policy or rule_selector(
@@ -144,13 +149,13 @@ def multilevel(concept_source: str = 'scripted', root_policy=None, grasp_policy=
         concepts.SelectorConcept(grasp_module.GraspConcept(), GRASP_CHILDREN, grasp_policy,
                                  invalid_child=_invalid_child(invalid_child, GRASP)),
         *staging_concepts(),
-        *control_concepts(concept_source, regions),
+        *control_concepts(concept_source, regions, weights_dir),
     ]
     return network_module.ConceptNetwork(ROOT, nodes)
 
 
 def flat(concept_source: str = 'scripted', root_policy=None, invalid_child='mask',
-         regions='deployment') -> network_module.ConceptNetwork:
+         regions='deployment', weights_dir: Optional[str] = None) -> network_module.ConceptNetwork:
     """The paper's single-level network: one selector over all five control concepts."""
     root_policy = root_policy or rule_selector(FLAT_CHILDREN, _stage_rule(FLAT_CHILDREN, _grasp_order))
     nodes = [
@@ -158,7 +163,7 @@ def flat(concept_source: str = 'scripted', root_policy=None, invalid_child='mask
                                  invalid_child=_invalid_child(invalid_child, ROOT),
                                  state_transform=selector_state()),
         *staging_concepts(),
-        *control_concepts(concept_source, regions),
+        *control_concepts(concept_source, regions, weights_dir),
     ]
     return network_module.ConceptNetwork(ROOT, nodes)
 

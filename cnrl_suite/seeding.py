@@ -12,7 +12,7 @@ import numpy as np
 from tasks.shared import configs
 
 # The named streams, in the order of their spawn keys (append new ones: the order fixes the seeds).
-STREAMS = ('environment', 'agent', 'evaluation', 'recording')
+STREAMS = ('environment', 'agent', 'evaluation', 'recording', 'stage')
 
 
 def sequence(seed: int, stream: str, *index: int) -> np.random.SeedSequence:

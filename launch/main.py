@@ -18,12 +18,12 @@ import argparse
 import dataclasses
 import os
 
-from agents.dqn import config as dqn_config
 from cnrl_suite import benchmark
 from cnrl_suite import evaluation
 from cnrl_suite import hierarchy
 from cnrl_suite import learned
 from cnrl_suite import library
+from cnrl_suite import recipes
 from cnrl_suite import rendering
 from cnrl_suite import seeding
 from cnrl_suite import timeline
@@ -31,12 +31,6 @@ from cnrl_suite import training
 from cnrl_suite import video
 from launch import common
 
-# Grasp makes a few hundred decisions to its 95%, where DQN's paper settings (1,000 decisions before
-# learning, exploration decayed over 10,000) would still be exploring: scaled to that budget.
-GRASP_DQN = dataclasses.replace(dqn_config.DQNConfig(), learning_starts=100, epsilon_decay_steps=500,
-                                target_update_period=100)
-# The root: the same, and 4 gradient steps per decision (docs/results.md).
-ROOT_DQN = dataclasses.replace(GRASP_DQN, gradient_steps=4)
 EVALUATION_EPISODES = 100
 
 
@@ -58,12 +52,12 @@ def _train_selectors(args, concepts, out):
     print(f'1/6 training the Grasp selector over {concepts} Orient and Lift (until 95% success, at most '
           f'{args.max_env_steps} transitions)')
     grasp_config = dataclasses.replace(base, selector=library.GRASP, stop_at_target=True)
-    grasp = training.train_selector(grasp_config, GRASP_DQN, os.path.join(out, 'grasp_selector'), args.seed,
+    grasp = training.train_selector(grasp_config, recipes.GRASP.dqn, os.path.join(out, 'grasp_selector'), args.seed,
                                     progress_bar=True)
     _describe('Grasp', grasp)
     print(f'2/6 training the root selector over it ({args.max_env_steps} transitions)')
     root_config = dataclasses.replace(base, grasp_checkpoint=grasp.checkpoint)
-    root = training.train_selector(root_config, ROOT_DQN, os.path.join(out, 'selector'), args.seed,
+    root = training.train_selector(root_config, recipes.ROOT.dqn, os.path.join(out, 'selector'), args.seed,
                                    progress_bar=True)
     _describe('root', root)
     return grasp, root

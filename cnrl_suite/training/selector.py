@@ -70,6 +70,8 @@ class SelectorTrainingConfig:
     # Multilevel, training the root: a trained Grasp selector's checkpoint, frozen (the paper trained
     # each selector after its children); None leaves Grasp its rule.
     grasp_checkpoint: Optional[str] = None
+    # Where the learned concepts' weights are (None: the shipped ones, `learned.WEIGHTS_DIR`).
+    weights_dir: Optional[str] = None
 
     FIELD_BOUNDS = dict(
         network=configs.one_of(*library.NETWORKS), concepts=configs.one_of(*library.CONCEPT_SOURCES),
@@ -94,6 +96,8 @@ class SelectorTrainingConfig:
             settings['selector'] = self.selector
         if self.grasp_checkpoint:
             settings['grasp_checkpoint'] = os.path.abspath(self.grasp_checkpoint)
+        if self.weights_dir:
+            settings['weights_dir'] = os.path.abspath(self.weights_dir)
         dqn_overrides = runs.changed_fields(dqn, dqn_config.DQNConfig())
         if dqn_overrides:
             settings['dqn_overrides'] = dqn_overrides
@@ -138,11 +142,11 @@ class _SelectorRun:
     def __init__(self, config: SelectorTrainingConfig, dqn: dqn_config.DQNConfig, out_dir: str, seed: int):
         self.config, self.seed = config, seed
         self.frozen = learned.dqn_selector_policies({library.GRASP: config.grasp_checkpoint},
-                                                    config.network, config.concepts, 'mask')
+                                                    config.network, config.concepts, 'mask', config.weights_dir)
         self.run = runs.ResumableRun(out_dir, config.settings(seed, dqn), 'dqn.npz')
         network = library.build(config.network, config.concepts,
                                  invalid_child={config.selector: config.invalid_child},
-                                 regions=config.regions, **self.frozen)
+                                 regions=config.regions, weights_dir=config.weights_dir, **self.frozen)
         environment = tasks.load('grasp_and_stack', seed=seeding.derive(seed, 'environment'))
         self.loop = hierarchy.HierarchicalLoop(network, environment,
                                                keep_trace=False,
@@ -173,7 +177,7 @@ class _SelectorRun:
         start = time.perf_counter()
         policies = dict(self.frozen, **{library.policy_keyword(config.network, config.selector): self.policy})
         network = library.build(config.network, config.concepts, invalid_child=config.eval_invalid_child,
-                                regions=config.regions, **policies)
+                                regions=config.regions, weights_dir=config.weights_dir, **policies)
         result = evaluation.evaluate_network(network, config.eval_episodes,
                                              seeding.derive(self.seed, 'evaluation', progress['episodes']))
         rate = result.activation_success_rate(config.selector)

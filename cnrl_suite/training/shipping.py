@@ -9,6 +9,7 @@ import shutil
 import subprocess
 
 from cnrl_suite import evaluation
+from cnrl_suite import recipes
 from cnrl_suite.training import runs
 from tasks.shared import recorded_starts
 
@@ -68,6 +69,8 @@ def ship_concept(run_dir: str, dest: str, checkpoint: str = 'last', episodes: in
         evaluation=dict(command=_evaluation_command(concept, weights, episodes, seed, overrides),
                         episodes=episodes, seed=seed, success_rate=measured.success_rate,
                         outcomes=measured.outcomes, mean_return=round(measured.mean_return, 3)))
+    recipe = [r.concept for r in recipes.CONCEPTS if recipes.matches(r, settings)]
+    provenance['recipe'] = recipe[0] if recipe else None  # The `cnrl_suite.recipes` recipe it followed.
     if settings.get('init_from'):
         base_json = os.path.splitext(settings['init_from'])[0] + '.json'
         provenance['init_from'] = settings['init_from']

@@ -1,0 +1,100 @@
+"""The recipes the shipped network was made with: one definition, read by `launch.reproduce` and by
+`launch.ship_weights`, and checked against the shipped weights' provenance by a test.
+
+A concept's recipe is its TRPO training run in its own task (the task's config changes, TRPO's, the
+budget and the evaluations); Stack's also records its starts from the network first: the states in
+which the network hands over to Stack, under the Orient and Lift trained before it. A selector's recipe
+is its DQN run over the frozen concepts, each selector after its children. Why each value is what it is
+is in docs/experiments.md.
+"""
+
+import dataclasses
+from typing import Any, Mapping, Optional
+
+from agents.dqn import config as dqn_config
+from cnrl_suite import library
+
+STACK_HANDOFFS = 'stack_handoffs.npz'  # The file Stack's recorded starts go to, in a run's folder.
+
+
+@dataclasses.dataclass(frozen=True)
+class ConceptRecipe:
+    """One control concept's TRPO run (`training.ConceptTrainingConfig`'s fields, and the shipped seed)."""
+    concept: str
+    steps: int = 1_000_000
+    task_overrides: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    trpo_overrides: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    eval_every: int = 25
+    eval_episodes: int = 20
+    replay_failed_starts: float = 0.0
+    # The share of starts replayed from the network's recorded hand-offs (Stack), or 0.
+    recorded_start_share: float = 0.0
+    shipped_seed: int = 0  # The seed of the shipped weights' run.
+
+    def overrides(self, recorded_starts: Optional[str] = None) -> dict:
+        """The task's config changes, with the recorded starts' file where the recipe replays them."""
+        overrides = dict(self.task_overrides)
+        if self.recorded_start_share:
+            if not recorded_starts:
+                raise ValueError(f'the {self.concept} recipe starts from recorded hand-offs: give their file')
+            overrides.update(recorded_starts=recorded_starts, recorded_start_share=self.recorded_start_share)
+        return overrides
+
+
+@dataclasses.dataclass(frozen=True)
+class HandoffRecipe:
+    """Recording a concept's starts from the network (`launch.handoffs --save-starts`)."""
+    concept: str
+    episodes: int
+    task_episodes: int
+    shipped_seed: int
+
+
+@dataclasses.dataclass(frozen=True)
+class SelectorRecipe:
+    """One selector's DQN run over frozen children (`training.SelectorTrainingConfig`'s fields)."""
+    selector: str
+    dqn: dqn_config.DQNConfig
+    max_env_steps: int = 22_000
+    stop_at_target: bool = True
+
+
+ORIENT = ConceptRecipe('orient', task_overrides=dict(d_max=0.12, turn_away_margin=10.0, misaligned_height=0.03))
+LIFT = ConceptRecipe(
+    'lift', eval_episodes=100, replay_failed_starts=0.3, shipped_seed=1,
+    task_overrides=dict(alpha_p=1.0, alpha_h=0.5, w_p=0.2, w_h=0.8, cylinder_radius=0.04, touch_weight=0.0,
+                        signed_finger_line=True),
+    trpo_overrides=dict(scale_actions=True, initial_log_std=-1.0, value_time_limit=50, max_kl=0.02,
+                        entropy_coeff=0.01))
+STACK = ConceptRecipe('stack', recorded_start_share=0.5, trpo_overrides=dict(value_time_limit=50), shipped_seed=1)
+CONCEPTS = (ORIENT, LIFT, STACK)  # In the order their starts need.
+STACK_STARTS = HandoffRecipe('stack', episodes=2000, task_episodes=20, shipped_seed=6000)
+
+# Grasp makes a few hundred decisions to its 95%, where DQN's paper settings (1,000 decisions before
+# learning, exploration decayed over 10,000) would still be exploring: scaled to that budget.
+GRASP_DQN = dataclasses.replace(dqn_config.DQNConfig(), learning_starts=100, epsilon_decay_steps=500,
+                                target_update_period=100)
+# The root: the same, and 4 gradient steps per decision.
+ROOT_DQN = dataclasses.replace(GRASP_DQN, gradient_steps=4)
+GRASP = SelectorRecipe(library.GRASP, GRASP_DQN)
+ROOT = SelectorRecipe(library.ROOT, ROOT_DQN)
+SELECTORS = (GRASP, ROOT)  # Each after its children.
+
+
+def concept_recipe(concept: str) -> ConceptRecipe:
+    for recipe in CONCEPTS:
+        if recipe.concept == concept:
+            return recipe
+    raise ValueError(f'no recipe for {concept!r}; the recipes are {[r.concept for r in CONCEPTS]}')
+
+
+def matches(recipe: ConceptRecipe, settings: Mapping[str, Any]) -> bool:
+    """Whether a `train_concept` run's settings (its `progress.json`'s) are `recipe`'s, whatever its seed
+    and wherever its recorded starts are."""
+    overrides = dict(settings.get('overrides', {}))
+    overrides.pop('recorded_starts', None)
+    expected = recipe.overrides('recorded starts') if recipe.recorded_start_share else recipe.overrides()
+    expected.pop('recorded_starts', None)
+    return (settings.get('concept') == recipe.concept and overrides == expected
+            and dict(settings.get('trpo_overrides', {})) == dict(recipe.trpo_overrides)
+            and settings.get('replay_failed_starts', 0.0) == recipe.replay_failed_starts)

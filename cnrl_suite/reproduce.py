@@ -1,0 +1,275 @@
+"""The whole concept network from scratch: the paper's pipeline, stage by stage, resumable.
+
+    from cnrl_suite import reproduce
+
+    reproduce.Pipeline('runs/reproduce-0', seed=0).run()
+
+Stages, in the order their inputs need (`STAGES`): Orient, Lift, Stack's starts recorded from the
+network under this run's Orient and Lift, Stack on them, the Grasp selector, the root over it, two
+500-episode evaluations of the network (masking children outside their regions, and without masks, as
+the paper evaluated) on a seed no training drew, and the report. Each stage runs its recipe
+(`cnrl_suite.recipes`) into `DIR/runs/<stage>`; trained concepts go to `DIR/weights/`, where the later
+stages read them. `DIR/pipeline.json` records each finished stage (atomically), so a run started again
+skips the finished stages and resumes the running one from its last checkpoint: a training stage from
+its own, the others (recording starts, evaluating, reporting) from their beginning.
+"""
+
+import dataclasses
+import os
+import platform
+import time
+from typing import List, Optional, Sequence
+
+import numpy as np
+
+from agents import checkpointing
+from agents.trpo import config as trpo_config
+from cnrl_suite import benchmark
+from cnrl_suite import evaluation
+from cnrl_suite import handoffs
+from cnrl_suite import learned
+from cnrl_suite import library
+from cnrl_suite import recipes
+from cnrl_suite import seeding
+from cnrl_suite import training
+from cnrl_suite.training import runs
+from cnrl_suite.training import selector as selector_training
+from cnrl_suite.training import shipping
+from tasks.shared import recorded_starts
+
+STAGES = ('orient', 'lift', 'stack_handoffs', 'stack', 'grasp_selector', 'root_selector', 'evaluation', 'report')
+NEEDS = {'lift': (), 'orient': (), 'stack_handoffs': ('orient', 'lift'), 'stack': ('stack_handoffs',),
+         'grasp_selector': ('orient', 'lift'), 'root_selector': ('grasp_selector', 'stack'),
+         'evaluation': ('root_selector',), 'report': ('evaluation',)}
+STATE_FILE = 'pipeline.json'
+
+
+@dataclasses.dataclass(frozen=True)
+class Budget:
+    """How much each stage runs: the recipes' own budgets (`FULL`), or a tiny one that runs every stage
+    end to end in a minute or two (`SMOKE`). None keeps the recipe's value."""
+    name: str
+    concept_steps: Optional[int] = None
+    concept_eval_every: Optional[int] = None
+    concept_eval_episodes: Optional[int] = None
+    ship_episodes: int = 100  # Each trained concept's evaluation in its task, as `ship_weights` runs it.
+    handoff_episodes: Optional[int] = None
+    handoff_task_episodes: Optional[int] = None
+    selector_max_env_steps: Optional[int] = None
+    selector_eval_every: int = selector_training.EVAL_EVERY_EPISODES
+    selector_eval_episodes: int = selector_training.EVAL_EPISODES
+    evaluation_episodes: int = 500
+    bench_steps: int = 3000
+    # Without hand-offs (a tiny run's concepts never reach Stack), train Stack on its task's own starts.
+    handoffs_required: bool = True
+
+
+FULL = Budget('full')
+SMOKE = Budget('smoke', concept_steps=2048, concept_eval_every=1, concept_eval_episodes=2, ship_episodes=2,
+               handoff_episodes=2, handoff_task_episodes=1, selector_max_env_steps=200, selector_eval_every=2,
+               selector_eval_episodes=2, evaluation_episodes=2, bench_steps=100, handoffs_required=False)
+
+
+def cpu_name() -> str:
+    try:
+        with open('/proc/cpuinfo') as f:
+            for line in f:
+                if line.startswith('model name'):
+                    return line.split(':', 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+class Pipeline:
+    """The pipeline's folder, its settings and its finished stages.
+
+    Args:
+      out_dir: the run's folder.
+      seed: every stage's seed is derived from it (`stage_seed`).
+      workers: TRPO rollout processes (None: one per core).
+      budget: `FULL` or `SMOKE`.
+    """
+
+    def __init__(self, out_dir: str, seed: int, workers: Optional[int] = None, budget: Budget = FULL):
+        self.out_dir, self.seed, self.workers, self.budget = out_dir, seed, workers, budget
+        self.settings = dict(seed=seed, workers=workers, budget=budget.name)
+        self.state_path = os.path.join(out_dir, STATE_FILE)
+        self.state = dict(settings=self.settings, stages={})
+        if os.path.exists(self.state_path):
+            stored = runs.read_json(self.state_path)
+            if stored.get('settings') != self.settings:
+                raise ValueError(f'{out_dir} holds a pipeline run with other settings ({stored.get("settings")}, '
+                                 f'not {self.settings}); use another folder or the same flags')
+            self.state = stored
+        self.weights_dir = os.path.join(out_dir, 'weights')
+        self.handoffs_path = os.path.abspath(os.path.join(out_dir, recipes.STACK_HANDOFFS))
+
+    # Bookkeeping.
+    def path(self, *parts: str) -> str:
+        return os.path.join(self.out_dir, *parts)
+
+    def stage_seed(self, stage: str, *index: int) -> int:
+        """The seed of a stage (and of its parts, by `index`): its own stream of the pipeline's seed."""
+        return seeding.derive(self.seed, 'stage', STAGES.index(stage), *index)
+
+    def done(self, stage: str) -> bool:
+        return stage in self.state['stages']
+
+    def _finish(self, stage: str, record: dict, seconds: float) -> None:
+        self.state['stages'][stage] = dict(record, wall_seconds=round(seconds, 1))
+        os.makedirs(self.out_dir, exist_ok=True)
+        runs.write_json_atomically(self.state_path, self.state)
+
+    def run(self, stages: Sequence[str] = STAGES) -> dict:
+        """Runs `stages` (in pipeline order), skipping finished ones; returns the pipeline's state."""
+        unknown = sorted(set(stages) - set(STAGES))
+        if unknown:
+            raise ValueError(f'unknown stages {unknown}; the stages are {", ".join(STAGES)}')
+        chosen = [s for s in STAGES if s in stages]
+        for stage in chosen:
+            missing = [n for n in NEEDS[stage] if not self.done(n) and n not in chosen]
+            if missing:
+                raise ValueError(f'stage {stage!r} needs {missing} first: run them too (--stages '
+                                 f'{",".join(missing + [stage])})')
+        if 'machine' not in self.state:
+            self._measure_machine()
+        start = time.perf_counter()
+        for number, stage in enumerate(chosen, start=1):
+            if self.done(stage):
+                print(f'[{number}/{len(chosen)}] {stage}: finished earlier, skipped')
+                continue
+            print(f'[{number}/{len(chosen)}] {stage} (pipeline wall time so far '
+                  f'{self.wall_seconds() / 60:.1f} min)', flush=True)
+            stage_start = time.perf_counter()
+            record = getattr(self, f'_{stage}')()
+            self._finish(stage, record, time.perf_counter() - stage_start)
+            print(f'[{number}/{len(chosen)}] {stage} done in {self.state["stages"][stage]["wall_seconds"]:.0f} s',
+                  flush=True)
+        print(f'{len(chosen)} stages in {(time.perf_counter() - start) / 60:.1f} min this time; '
+              f'{self.wall_seconds() / 60:.1f} min of stage wall time in all')
+        return self.state
+
+    def wall_seconds(self) -> float:
+        return sum(s['wall_seconds'] for s in self.state['stages'].values())
+
+    def _measure_machine(self) -> None:
+        figures = benchmark.benchmark_tasks(['grasp_and_stack'], steps=self.budget.bench_steps, rounds=1,
+                                            dm_control_reference=False)['tasks']['grasp_and_stack']
+        self.state['machine'] = dict(cpu=cpu_name(), cores=os.cpu_count(),
+                                     grasp_and_stack_ceiling=round(figures['ceiling']),
+                                     grasp_and_stack_steps_per_second=round(figures['steps_per_second']))
+        os.makedirs(self.out_dir, exist_ok=True)
+        runs.write_json_atomically(self.state_path, self.state)
+
+    # Stages.
+    def _concept(self, recipe: recipes.ConceptRecipe, recorded: Optional[str] = None) -> dict:
+        b = self.budget
+        config = training.ConceptTrainingConfig(
+            recipe.concept, steps=b.concept_steps or recipe.steps, task_overrides=recipe.overrides(recorded),
+            workers=self.workers, eval_every=b.concept_eval_every or recipe.eval_every,
+            eval_episodes=b.concept_eval_episodes or recipe.eval_episodes,
+            replay_failed_starts=recipe.replay_failed_starts)
+        trpo = dataclasses.replace(trpo_config.TRPOConfig(), **recipe.trpo_overrides)
+        seed = self.stage_seed(recipe.concept)
+        out = self.path('runs', recipe.concept)
+        result = training.train_concept(config, trpo, out, seed, progress_bar=True,
+                                        command=f'launch.reproduce stage {recipe.concept} (seed {seed})')
+        shipped = shipping.ship_concept(out, self.weights_dir, 'last', b.ship_episodes,
+                                        self.stage_seed(recipe.concept, 1))
+        return dict(env_steps=result.env_steps, env_steps_to_95=result.env_steps_to_95,
+                    final_success_rate=result.final_success_rate,
+                    agent_share_of_wall_time=round(result.agent_share_of_wall_time, 3),
+                    shipped_success_rate=shipped['evaluation']['success_rate'],
+                    shipped_episodes=shipped['evaluation']['episodes'], recorded_starts=recorded)
+
+    def _orient(self) -> dict:
+        return self._concept(recipes.ORIENT)
+
+    def _lift(self) -> dict:
+        return self._concept(recipes.LIFT)
+
+    def _stack(self) -> dict:
+        recorded = self.state['stages']['stack_handoffs']['starts'] and self.handoffs_path
+        if not recorded:
+            print('no hand-offs were recorded: Stack trains on its task\'s own starts')
+            return self._concept(dataclasses.replace(recipes.STACK, recorded_start_share=0.0))
+        return self._concept(recipes.STACK, recorded)
+
+    def _stack_handoffs(self) -> dict:
+        """The network's hand-offs to Stack, under this run's Orient and Lift (Stack scripted: it is
+        not trained yet, and its first start in an episode comes before it acts)."""
+        recipe, b = recipes.STACK_STARTS, self.budget
+        episodes = b.handoff_episodes or recipe.episodes
+        network = library.build('multilevel', 'mixed', weights_dir=self.weights_dir)
+        seed = self.stage_seed('stack_handoffs')
+        print(f'recording Stack\'s starts in {episodes} network episodes')
+        recorder, successes = handoffs.network_starts('stack', network, episodes, seed)
+        starts = len(recorder.physics_states)
+        if starts:
+            arrays = recorded_starts.to_arrays(recorder.physics_states, f'launch.reproduce stage stack_handoffs '
+                                               f'({episodes} episodes, seed {seed})',
+                                               learned.weights_digests(self.weights_dir))
+            checkpointing.write_atomically(self.handoffs_path, lambda f: np.savez(f, **arrays))
+        elif b.handoffs_required:
+            raise RuntimeError(f'the network never reached Stack in {episodes} episodes: Orient or Lift did '
+                               f'not learn (see {self.path("runs")})')
+        return dict(episodes=episodes, starts=starts, network_successes=successes, seed=seed)
+
+    def _selector(self, recipe: recipes.SelectorRecipe, grasp_checkpoint: Optional[str] = None) -> dict:
+        b = self.budget
+        config = training.SelectorTrainingConfig(
+            network='multilevel', concepts='learned', selector=recipe.selector,
+            max_env_steps=b.selector_max_env_steps or recipe.max_env_steps, stop_at_target=recipe.stop_at_target,
+            eval_every=b.selector_eval_every, eval_episodes=b.selector_eval_episodes,
+            grasp_checkpoint=grasp_checkpoint, weights_dir=self.weights_dir)
+        name = f'{recipe.selector}_selector' if recipe.selector != library.ROOT else 'root_selector'
+        result = training.train_selector(config, recipe.dqn, self.path('runs', name),
+                                         self.stage_seed(name), progress_bar=True)
+        return dict(checkpoint=result.checkpoint, env_steps=result.env_steps,
+                    env_steps_to_95=result.env_steps_to_95, decisions_to_95=result.decisions_to_95,
+                    final_success_rate=result.final_success_rate)
+
+    def _grasp_selector(self) -> dict:
+        return self._selector(recipes.GRASP)
+
+    def _root_selector(self) -> dict:
+        return self._selector(recipes.ROOT, self.state['stages']['grasp_selector']['checkpoint'])
+
+    def checkpoints(self) -> dict:
+        stages = self.state['stages']
+        return {library.ROOT: stages['root_selector']['checkpoint'],
+                library.GRASP: stages['grasp_selector']['checkpoint']}
+
+    def network(self, invalid_child: str = 'mask'):
+        policies = learned.dqn_selector_policies(self.checkpoints(), 'multilevel', 'learned', 'mask',
+                                                 self.weights_dir)
+        return library.build('multilevel', 'learned', invalid_child=invalid_child, weights_dir=self.weights_dir,
+                             **policies)
+
+    def _evaluation(self) -> dict:
+        seed = seeding.derive(self.seed, 'evaluation')
+        record = dict(seed=seed)
+        for invalid_child, name in (('mask', 'with_masks'), ('noop', 'without_masks')):
+            measured = evaluation.evaluate_network(self.network(invalid_child), self.budget.evaluation_episodes,
+                                                   seed, progress=True, description=f'evaluate {name}')
+            print(measured.report())
+            runs.write_json_atomically(self.path(f'evaluation_{name}.json'), measured.to_dict())
+            record[name] = dict(successes=measured.successes, episodes=measured.episodes,
+                                failed_episodes=[f['episode'] for f in measured.failed_episodes])
+        return record
+
+    def _report(self) -> dict:
+        from cnrl_suite import reproduce_report  # pylint: disable=g-import-not-at-top
+        return reproduce_report.write(self)
+
+
+def stage_list(text: Optional[str]) -> List[str]:
+    """`--stages` as a list: comma-separated stage names, or every stage."""
+    if not text:
+        return list(STAGES)
+    chosen = [s.strip() for s in text.split(',') if s.strip()]
+    unknown = sorted(set(chosen) - set(STAGES))
+    if unknown or not chosen:
+        raise ValueError(f'unknown stages {unknown or text!r}; the stages are {", ".join(STAGES)}')
+    return chosen

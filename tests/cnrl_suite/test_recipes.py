@@ -1,0 +1,53 @@
+"""The recipes are the shipped network's: every shipped concept's provenance is its recipe's run."""
+
+import json
+import os
+import shlex
+
+import pytest
+
+from cnrl_suite import learned
+from cnrl_suite import recipes
+from launch import handoffs
+from launch import train_concept
+
+
+def _provenance(concept):
+    with open(os.path.join(learned.WEIGHTS_DIR, f'{concept}.json')) as f:
+        return json.load(f)
+
+
+def _flags(command, parser):
+    return parser.parse_args(shlex.split(command)[3:])
+
+
+@pytest.mark.parametrize('recipe', recipes.CONCEPTS, ids=lambda r: r.concept)
+def test_each_shipped_concept_was_trained_with_its_recipe(recipe):
+    provenance = _provenance(recipe.concept)
+    (command,) = provenance['commands']
+    flags = _flags(command, train_concept._parser())  # pylint: disable=protected-access
+    assert (flags.concept, flags.steps, flags.seed) == (recipe.concept, recipe.steps, recipe.shipped_seed)
+    assert (flags.eval_every, flags.eval_episodes) == (recipe.eval_every, recipe.eval_episodes)
+    assert flags.replay_failed_starts == recipe.replay_failed_starts
+    assert provenance['trpo_overrides'] == dict(recipe.trpo_overrides)
+    assert recipes.matches(recipe, dict(concept=recipe.concept, overrides=provenance['overrides'],
+                                        trpo_overrides=provenance['trpo_overrides'],
+                                        replay_failed_starts=flags.replay_failed_starts))
+
+
+def test_the_shipped_stack_starts_were_recorded_with_the_hand_off_recipe():
+    (command,) = _provenance('stack')['recorded_starts_commands']
+    flags = _flags(command, handoffs._parser())  # pylint: disable=protected-access
+    recipe = recipes.STACK_STARTS
+    assert (flags.concept, flags.episodes, flags.task_episodes, flags.seed) == (
+        recipe.concept, recipe.episodes, recipe.task_episodes, recipe.shipped_seed)
+
+
+def test_a_run_with_other_settings_does_not_match():
+    settings = dict(concept='orient', overrides=dict(recipes.ORIENT.task_overrides, d_max=0.2))
+    assert not recipes.matches(recipes.ORIENT, settings)
+    assert not recipes.matches(recipes.LIFT, dict(concept='orient'))
+    with pytest.raises(ValueError, match='starts from recorded hand-offs'):
+        recipes.STACK.overrides()
+    with pytest.raises(ValueError, match="no recipe for 'pour'"):
+        recipes.concept_recipe('pour')

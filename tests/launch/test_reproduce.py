@@ -1,0 +1,80 @@
+"""`launch.reproduce --smoke`: every stage end to end, killed and resumed; and its refusals."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from cnrl_suite import reproduce
+from launch import reproduce as reproduce_launcher
+
+_REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def _state(out):
+    path = out / reproduce.STATE_FILE
+    return json.loads(path.read_text()) if path.exists() else {'stages': {}}
+
+
+def test_a_smoke_run_killed_in_a_stage_resumes_and_skips_the_finished_ones(tmp_path):
+    out = tmp_path / 'reproduce'
+    command = [sys.executable, '-m', 'launch.reproduce', '--out', str(out), '--seed', '3', '--smoke',
+               '--workers', '2']
+    env = dict(os.environ, MUJOCO_GL=os.environ.get('MUJOCO_GL', 'egl'))
+    process = subprocess.Popen(command, cwd=_REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 300
+    while not (out / 'runs' / 'lift' / 'trpo.npz').exists():  # Killed once Lift has checkpointed.
+        assert process.poll() is None and time.monotonic() < deadline, 'the run ended before Lift checkpointed'
+        time.sleep(0.05)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    killed = _state(out)
+    assert 'orient' in killed['stages'] and 'report' not in killed['stages']
+    orient_checkpoint = (out / 'runs' / 'orient' / 'trpo.npz').stat().st_mtime_ns
+
+    resumed = subprocess.run(command, cwd=_REPO, env=env, check=True, capture_output=True, text=True,
+                             timeout=600)
+    for number, stage in enumerate(reproduce.STAGES, start=1):
+        skipped = f'[{number}/8] {stage}: finished earlier, skipped' in resumed.stdout
+        assert skipped == (stage in killed['stages']), stage
+    if 'lift' not in killed['stages']:
+        assert 'resuming from' in resumed.stdout  # Lift went on from its checkpoint.
+    state = _state(out)
+    assert list(state['stages']) == list(reproduce.STAGES)
+    for stage, record in killed['stages'].items():
+        assert state['stages'][stage] == record  # Never run again.
+    assert (out / 'runs' / 'orient' / 'trpo.npz').stat().st_mtime_ns == orient_checkpoint
+    for name in ('report.md', 'concepts.png', 'selectors.png', 'episode.rrd', 'episode.mp4',
+                 'evaluation_with_masks.json', 'evaluation_without_masks.json', 'weights/stack.npz'):
+        assert (out / name).exists(), name
+    report = (out / 'report.md').read_text()
+    assert '| orient | 2,048 samples |' in report and 'raw MuJoCo ceiling' in report
+    provenance = json.loads((out / 'weights' / 'lift.json').read_text())
+    assert provenance['recipe'] == 'lift'
+    again = subprocess.run(command, cwd=_REPO, env=env, check=True, capture_output=True, text=True, timeout=600)
+    assert again.stdout.count('finished earlier, skipped') == 8
+
+
+@pytest.mark.parametrize('argv, message', [
+    (['--stages', 'stack'], "stage 'stack' needs ['stack_handoffs'] first"),
+    (['--stages', 'orient,pour'], "unknown stages ['pour']"),
+])
+def test_refuses_stages_it_cannot_run(tmp_path, capsys, argv, message):
+    with pytest.raises(SystemExit) as exit_info:
+        reproduce_launcher.main(['--out', str(tmp_path / 'run'), '--smoke', *argv])
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / 'run').exists()
+
+
+def test_refuses_a_folder_of_a_run_with_other_settings(tmp_path, capsys):
+    (tmp_path / 'run').mkdir()
+    (tmp_path / 'run' / reproduce.STATE_FILE).write_text(json.dumps(
+        {'settings': {'seed': 1, 'workers': None, 'budget': 'smoke'}, 'stages': {}}))
+    with pytest.raises(SystemExit):
+        reproduce_launcher.main(['--out', str(tmp_path / 'run'), '--smoke', '--seed', '2'])
+    assert 'holds a pipeline run with other settings' in capsys.readouterr().err
