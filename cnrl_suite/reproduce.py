@@ -59,7 +59,8 @@ class Budget:
     selector_eval_every: int = selector_training.EVAL_EVERY_EPISODES
     selector_eval_episodes: int = selector_training.EVAL_EPISODES
     evaluation_episodes: int = 500
-    bench_steps: int = 3000
+    bench_steps: int = 3000  # `launch.bench_env`'s measure of the machine, before the first stage.
+    bench_rounds: int = 3
     # Without hand-offs (a tiny run's concepts never reach Stack), train Stack on its task's own starts.
     handoffs_required: bool = True
 
@@ -67,7 +68,8 @@ class Budget:
 FULL = Budget('full')
 SMOKE = Budget('smoke', concept_steps=2048, concept_eval_every=1, concept_eval_episodes=2, ship_episodes=2,
                handoff_episodes=2, handoff_task_episodes=1, selector_max_env_steps=200, selector_eval_every=2,
-               selector_eval_episodes=2, evaluation_episodes=2, bench_steps=100, handoffs_required=False)
+               selector_eval_episodes=2, evaluation_episodes=2, bench_steps=100, bench_rounds=1,
+               handoffs_required=False)
 
 
 def cpu_name() -> str:
@@ -154,7 +156,8 @@ class Pipeline:
         return sum(s['wall_seconds'] for s in self.state['stages'].values())
 
     def _measure_machine(self) -> None:
-        figures = benchmark.benchmark_tasks(['grasp_and_stack'], steps=self.budget.bench_steps, rounds=1,
+        figures = benchmark.benchmark_tasks(['grasp_and_stack'], steps=self.budget.bench_steps,
+                                            rounds=self.budget.bench_rounds,
                                             dm_control_reference=False)['tasks']['grasp_and_stack']
         self.state['machine'] = dict(cpu=cpu_name(), cores=os.cpu_count(),
                                      grasp_and_stack_ceiling=round(figures['ceiling']),

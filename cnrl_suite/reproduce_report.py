@@ -120,7 +120,8 @@ def write(pipeline) -> dict:
         f'`{command}`', '',
         f'Machine: {machine["cpu"]}, {machine["cores"]} cores; `grasp_and_stack` raw MuJoCo ceiling '
         f'{machine["grasp_and_stack_ceiling"]:,} steps/s, the environment {machine["grasp_and_stack_steps_per_second"]:,} '
-        f'steps/s (`launch.bench_env`\'s measure, {pipeline.budget.bench_steps} steps).', '',
+        f'steps/s (`launch.bench_env`\'s measure, medians of {pipeline.budget.bench_rounds} rounds of '
+        f'{pipeline.budget.bench_steps} steps, before the first stage).', '',
         f'Stage wall time before this report: {pipeline.wall_seconds() / 60:.1f} min; {samples:,} TRPO samples and '
         f'{transitions:,} selector transitions.', '',
         *_stage_rows(state), '',
