@@ -13,6 +13,7 @@ import collections
 import numpy as np
 
 from cnrl_suite import hierarchy
+from cnrl_suite import progress as progress_bars
 import tasks
 from tasks.shared import constants
 from tasks.shared import geometry
@@ -65,9 +66,9 @@ class ActivationRecorder:
                     self._open = None
 
 
-def network_starts(concept_name, network, episodes, seed):
-    """Runs `episodes` episodes of `network` at `seed`, recording every activation of `concept_name`;
-    returns the recorder and the episodes' successes."""
+def network_starts(concept_name, network, episodes, seed, progress: bool = False):
+    """Runs `episodes` episodes of `network` at `seed`, recording every activation of `concept_name`
+    (with a progress bar if `progress`); returns the recorder and the episodes' successes."""
     if concept_name not in network.nodes or network[concept_name].is_selector:
         controls = sorted(n for n in network.nodes if not network[n].is_selector)
         raise ValueError(f'{concept_name!r} is not a control concept of the network (it has {controls})')
@@ -75,7 +76,8 @@ def network_starts(concept_name, network, episodes, seed):
     loop = hierarchy.HierarchicalLoop(network, tasks.load('grasp_and_stack', seed=seed), keep_trace=False)
     recorder = ActivationRecorder(loop, concept_name, definition)
     loop.logger = recorder
-    successes = sum(loop.run_episode().success for _ in range(episodes))
+    successes = sum(loop.run_episode().success for _ in progress_bars.bar(
+        range(episodes), desc=f'{concept_name} hand-offs', unit='episode', disable=not progress))
     return recorder, successes
 
 

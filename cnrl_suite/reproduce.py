@@ -206,8 +206,7 @@ class Pipeline:
         episodes = b.handoff_episodes or recipe.episodes
         network = library.build('multilevel', 'mixed', weights_dir=self.weights_dir)
         seed = self.stage_seed('stack_handoffs')
-        print(f'recording Stack\'s starts in {episodes} network episodes')
-        recorder, successes = handoffs.network_starts('stack', network, episodes, seed)
+        recorder, successes = handoffs.network_starts('stack', network, episodes, seed, progress=True)
         starts = len(recorder.physics_states)
         if starts:
             arrays = recorded_starts.to_arrays(recorder.physics_states, f'launch.reproduce stage stack_handoffs '
