@@ -93,8 +93,9 @@ def matches(recipe: ConceptRecipe, settings: Mapping[str, Any]) -> bool:
     and wherever its recorded starts are."""
     overrides = dict(settings.get('overrides', {}))
     overrides.pop('recorded_starts', None)
-    expected = recipe.overrides('recorded starts') if recipe.recorded_start_share else recipe.overrides()
-    expected.pop('recorded_starts', None)
+    expected = dict(recipe.task_overrides)
+    if recipe.recorded_start_share:
+        expected['recorded_start_share'] = recipe.recorded_start_share
     return (settings.get('concept') == recipe.concept and overrides == expected
             and dict(settings.get('trpo_overrides', {})) == dict(recipe.trpo_overrides)
             and settings.get('replay_failed_starts', 0.0) == recipe.replay_failed_starts)
