@@ -14,6 +14,8 @@ import time
 from typing import Any, Dict, List, Optional
 
 import numpy as np
+
+from agents import ray_runtime
 from cnrl_suite import hierarchy
 from cnrl_suite import kinematics
 from cnrl_suite import learned
@@ -124,49 +126,132 @@ def failure_cause(terminations, selectors) -> str:
     return f'{last.concept}: {last.how}'
 
 
-def evaluate_network(network, episodes: int, seed: int, progress: bool = False,
-                     description: str = 'evaluate') -> NetworkEvaluation:
-    """Runs `episodes` episodes of `network` (a `ConceptNetwork`) on the full task seeded with `seed`.
+@dataclasses.dataclass
+class EpisodeRecord:
+    """What one evaluation episode contributes to a `NetworkEvaluation`; shards return these."""
+    index: int
+    success: bool
+    outcome: str
+    episode_return: float
+    env_steps: int
+    ended: List[list]  # [concept, outcome, how, steps, detail], every activation that ended, in order.
+    cause: Optional[str]  # The failure's cause (None if it succeeded).
+    activations: Dict[str, int]
+    concept_steps: Dict[str, int]
+    decisions: Dict[str, int]
+    ik_solves: int
 
-    Each episode's start depends only on `seed` and the episode's index, so episode K of a run is the
-    one `launch.record --seed S --episode K` puts on a timeline.
-    """
-    configs.check_count(episodes, 'episodes')
-    loop = hierarchy.HierarchicalLoop(network, tasks.load('grasp_and_stack', seed=seed), keep_trace=False)
+
+def run_episodes(network, seed: int, first: int, count: int, progress: bool = False,
+                 description: str = 'evaluate') -> List[EpisodeRecord]:
+    """Episodes `first` to `first + count - 1` of an evaluation of `network` at `seed`: the shard
+    of one worker."""
+    environment = tasks.load('grasp_and_stack', seed=seed)
+    hierarchy.skip_starts(environment, first)
+    loop = hierarchy.HierarchicalLoop(network, environment, keep_trace=False)
     selectors = {s.name for s in network.selectors}
+    solver = kinematics.shared_kinematics()
+    records = []
+    try:
+        for index in progress_bars.bar(range(first, first + count), desc=description, disable=not progress):
+            solves = solver.solves
+            summary = loop.run_episode()
+            terminations = loop.last_terminations  # run_episode is one advance: the whole episode's ends.
+            records.append(EpisodeRecord(
+                index=index, success=summary.success, outcome=summary.outcome.value,
+                episode_return=summary.episode_return, env_steps=summary.env_steps,
+                ended=[[t.concept, t.reason.value, t.how, t.steps, t.detail] for t in terminations],
+                cause=None if summary.success else failure_cause(terminations, selectors),
+                activations=summary.activations, concept_steps=summary.concept_steps,
+                decisions=summary.decisions, ik_solves=solver.solves - solves))
+    finally:
+        environment.close()
+    return records
+
+
+def summarize(records: List[EpisodeRecord], seed: int, wall_seconds: float) -> NetworkEvaluation:
+    """The `NetworkEvaluation` of episode records, in episode order (whichever worker ran them)."""
+    records = sorted(records, key=lambda r: r.index)
+    if [r.index for r in records] != list(range(len(records))):
+        raise ValueError('the records are not episodes 0, 1, ... of one evaluation')
     failures, causes, by_concept = collections.Counter(), collections.Counter(), collections.Counter()
-    activations, concept_steps = collections.Counter(), collections.Counter()
+    activations, concept_steps, decisions = collections.Counter(), collections.Counter(), collections.Counter()
     outcomes = collections.defaultdict(collections.Counter)
     successes, returns, failed_episodes = 0, 0.0, []
-    solver = kinematics.shared_kinematics()
-    solves_before = solver.solves
-    start = time.perf_counter()
-    for index in progress_bars.bar(range(episodes), desc=description, disable=not progress):
-        summary = loop.run_episode()
-        terminations = loop.last_terminations  # run_episode is one advance: the whole episode's ends.
-        successes += summary.success
-        returns += summary.episode_return
-        for termination in terminations:
-            outcomes[termination.concept][termination.reason.value] += 1
-        if not summary.success:
-            cause = failure_cause(terminations, selectors)
-            failures[summary.outcome.value] += 1
-            causes[cause] += 1
-            by_concept[cause.partition(':')[0]] += 1
-            failed_episodes.append(dict(episode=index, outcome=summary.outcome.value,
-                                        env_steps=summary.env_steps, cause=cause,
-                                        ended=[[t.concept, t.how, t.steps, t.detail] for t in terminations]))
-        activations.update(summary.activations)
-        concept_steps.update(summary.concept_steps)
-    seconds = time.perf_counter() - start
+    for record in records:
+        successes += record.success
+        returns += record.episode_return
+        for concept, outcome, _, _, _ in record.ended:
+            outcomes[concept][outcome] += 1
+        if not record.success:
+            failures[record.outcome] += 1
+            causes[record.cause] += 1
+            by_concept[record.cause.partition(':')[0]] += 1
+            failed_episodes.append(dict(episode=record.index, outcome=record.outcome,
+                                        env_steps=record.env_steps, cause=record.cause,
+                                        ended=[[c, how, steps, detail] for c, _, how, steps, detail in record.ended]))
+        activations.update(record.activations)
+        concept_steps.update(record.concept_steps)
+        decisions.update(record.decisions)
+    episodes = len(records)
+    env_steps = sum(r.env_steps for r in records)
     return NetworkEvaluation(
-        seed=seed, episodes=episodes, successes=successes, env_steps=loop.env_steps,
+        seed=seed, episodes=episodes, successes=successes, env_steps=env_steps,
         mean_return=returns / episodes, failures=dict(failures), failure_causes=dict(causes.most_common()),
         failures_by_concept=dict(by_concept.most_common()), failed_episodes=failed_episodes,
         activations=dict(activations), activation_outcomes={c: dict(o) for c, o in outcomes.items()},
-        concept_steps=dict(concept_steps), decisions=dict(loop.decisions),
-        steps_per_second=loop.env_steps / seconds, wall_seconds=seconds,
-        ik_solves_per_episode=(solver.solves - solves_before) / episodes)
+        concept_steps=dict(concept_steps), decisions=dict(decisions),
+        steps_per_second=env_steps / wall_seconds, wall_seconds=wall_seconds,
+        ik_solves_per_episode=sum(r.ik_solves for r in records) / episodes)
+
+
+def shards(episodes: int, workers: int) -> List[tuple]:
+    """(first episode, count) of each worker's contiguous share, the first workers taking the remainder."""
+    counts = [episodes // workers + (i < episodes % workers) for i in range(min(workers, episodes))]
+    firsts = np.cumsum([0] + counts[:-1]).tolist()
+    return list(zip(firsts, counts))
+
+
+def evaluate_network(network, episodes: int, seed: int, progress: bool = False,
+                     description: str = 'evaluate', workers: int = 0, backend: str = 'local',
+                     ray_address: Optional[str] = None) -> NetworkEvaluation:
+    """Runs `episodes` episodes of `network` (a `ConceptNetwork`) on the full task seeded with `seed`.
+
+    Each episode's start depends only on `seed` and the episode's index, so episode K of a run is the
+    one `launch.record --seed S --episode K` puts on a timeline, and the result (successes, failures,
+    failed episodes, every count) is the same whichever way the episodes are split.
+
+    Args:
+      workers: with the 'ray' backend, how many Ray tasks share the episodes (contiguous shards);
+        the 'local' backend runs them all here.
+      backend: 'local' or 'ray'.
+      ray_address: the Ray cluster to join (`agents.ray_runtime.connect`).
+    """
+    configs.check_count(episodes, 'episodes')
+    ray_runtime.check_backend(backend)
+    start = time.perf_counter()
+    if backend == 'local':
+        records = run_episodes(network, seed, 0, episodes, progress, description)
+    else:
+        configs.check_count(workers, 'workers')
+        records = _run_on_ray(network, seed, shards(episodes, workers), ray_address, progress, description)
+    return summarize(records, seed, time.perf_counter() - start)
+
+
+def _run_on_ray(network, seed, parts, ray_address, progress, description) -> List[EpisodeRecord]:
+    """Each shard of `parts` as a Ray task of one CPU; the network is sent once."""
+    ray = ray_runtime.connect(ray_address)
+    remote = ray.remote(num_cpus=1)(run_episodes)
+    shared = ray.put(network)
+    pending = {remote.remote(shared, seed, first, count): count for first, count in parts}
+    records = []
+    bar = progress_bars.bar(total=sum(pending.values()), desc=description, disable=not progress)
+    while pending:
+        done, _ = ray.wait(list(pending), num_returns=1)
+        records.extend(ray.get(done[0]))
+        bar.update(pending.pop(done[0]))
+    bar.close()
+    return records
 
 
 def evaluate_concept(actor, concept: str, episodes: int, seed: int, overrides: Optional[dict] = None,

@@ -412,16 +412,25 @@ class Loggers:
             logger.write(event)
 
 
+def skip_starts(environment, count: int) -> None:
+    """Draws `count` episode starts of `environment` without running them.
+
+    A start is drawn from the task's random state alone (every reset begins from MuJoCo's reset
+    data), so after this the next reset draws the start that episode `count` of a run has.
+    """
+    for _ in range(count):
+        environment.reset()
+
+
 def loop_at_episode(network, seed: int, first_episode: int = 0) -> HierarchicalLoop:
-    """A loop of `network` on the full task seeded with `seed`, after `first_episode` episodes run
-    without a logger: its next episode is episode `first_episode` of an evaluation at that seed (each
-    reset draws the next start from the seeded task), ready to be recorded or rendered."""
+    """A loop of `network` on the full task seeded with `seed` whose next episode is episode
+    `first_episode` of an evaluation at that seed (the starts before it drawn, not run), ready to be
+    recorded or rendered."""
     if first_episode < 0:
         raise ValueError(f'`first_episode` must be 0 or more, got {first_episode}')
-    loop = HierarchicalLoop(network, tasks.load('grasp_and_stack', seed=seed), keep_trace=False)
-    for _ in range(first_episode):
-        loop.run_episode()
-    return loop
+    environment = tasks.load('grasp_and_stack', seed=seed)
+    skip_starts(environment, first_episode)
+    return HierarchicalLoop(network, environment, keep_trace=False)
 
 
 class SelectorEnvironment(dm_env.Environment):

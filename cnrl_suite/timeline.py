@@ -292,7 +292,7 @@ def record_episodes(network, seed: int, out: str, episodes: int = 1, first_episo
                     spawn: bool = False, serve: bool = False, recording_name: str = 'concept-network',
                     camera: Optional[str] = None):
     """Runs `episodes` episodes of `network` on the full task seeded with `seed` into the recording
-    `out`, after `first_episode` unrecorded ones, so that episode K of an evaluation at that seed is
+    `out`, after drawing the starts of the `first_episode` before them, so that episode K of an evaluation at that seed is
     the one recorded with `first_episode=K`.
 
     Returns:

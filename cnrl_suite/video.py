@@ -82,8 +82,8 @@ class EpisodeVideo:
 
 def render_episode(network, seed: int, out: str, first_episode: int = 0, camera: str = 'front',
                    height: int = 240, width: int = 320, every: int = 1):
-    """Runs episode `first_episode` of `network` on the full task seeded with `seed` (those before it
-    unrendered, as `timeline.record_episodes` does) into the video `out`; returns its summary."""
+    """Runs episode `first_episode` of `network` on the full task seeded with `seed` (the starts before it
+    drawn, not run, as `timeline.record_episodes` does) into the video `out`; returns its summary."""
     loop = hierarchy.loop_at_episode(network, seed, first_episode)
     video = EpisodeVideo(loop.environment, camera, height, width, every)
     loop.logger = video

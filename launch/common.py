@@ -12,6 +12,7 @@ import os
 import tempfile
 
 from agents import checkpointing
+from agents import ray_runtime
 from cnrl_suite import evaluation
 from cnrl_suite import learned
 from cnrl_suite import library
@@ -160,3 +161,12 @@ def network_from_arguments(parser, args):
 def policy_summary(args) -> dict:
     """`evaluation.policy_summary` of the network flags, for a launcher's JSON."""
     return evaluation.policy_summary(args.network, args.concepts, checkpoints_from_arguments(args))
+
+
+def add_backend_arguments(parser) -> None:
+    """`--backend local|ray` and `--ray-address`: where a launcher's workers run."""
+    parser.add_argument('--backend', choices=ray_runtime.BACKENDS, default='local',
+                        help="where workers run: 'local' processes (default) or 'ray' actors")
+    parser.add_argument('--ray-address', default=None, metavar='auto|HOST:PORT',
+                        help='with --backend ray, the cluster to join (default: a running local Ray '
+                             'instance, else a new one on this machine)')

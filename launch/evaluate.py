@@ -10,6 +10,9 @@ Prints a summary and writes JSON with `episodes`, `successes`, `success_rate`, `
 that `python -m launch.record ... --seed S --episode K` can put exactly that episode on a timeline.
 Selectors act by their fixed rules unless a `train_selector` DQN checkpoint is given for them (the
 root's, and in the multilevel network Grasp's).
+
+`--backend ray --workers N` splits the episodes over N Ray tasks (on the cluster at `--ray-address`);
+each episode's start depends only on the seed and its index, so the result is the serial run's.
 """
 
 import argparse
@@ -24,11 +27,15 @@ def main(argv=None):
     parser.add_argument('--episodes', type=common.count, default=100)
     parser.add_argument('--seed', type=common.seed, default=0)
     parser.add_argument('--json', default=None, type=common.output_file)
+    parser.add_argument('--workers', type=common.count, default=2,
+                        help='with --backend ray, how many Ray tasks share the episodes (default 2)')
+    common.add_backend_arguments(parser)
     parser.add_argument('--no-progress', action='store_true')
     args = parser.parse_args(argv)
     network = common.network_from_arguments(parser, args)
     measured = evaluation.evaluate_network(network, args.episodes, args.seed, progress=not args.no_progress,
-                                           description=f'evaluate {args.network}')
+                                           description=f'evaluate {args.network}', workers=args.workers,
+                                           backend=args.backend, ray_address=args.ray_address)
     result = dict(network=args.network, concepts=args.concepts, invalid_child=args.invalid_child,
                   regions=args.regions, **measured.to_dict(), **common.policy_summary(args))
     print(measured.report())

@@ -13,8 +13,8 @@ scene (MuJoCo's meshes and the labelled goals), the camera image with `--camera`
 "tilt 17.2 degrees > 15 degrees"), each selector's scores and reward, and the joint commands. Rows are on
 the `step`, `sim_time` and `episode` timelines; episodes follow one another without overlapping.
 
-`--episode K` records from the K-th episode (counting from 0) of a run at `--seed`: the ones before it
-run unrecorded, so that, with the same network flags, it is the episode `launch.evaluate` lists as
+`--episode K` records from the K-th episode (counting from 0) of a run at `--seed`: the starts before it
+are drawn, not run, so that, with the same network flags, it is the episode `launch.evaluate` lists as
 failed at index K (its JSON's `failed_episodes`).
 """
 

@@ -5,7 +5,10 @@
 `--concept grasp_and_stack` trains one monolithic TRPO policy on the full task instead: the baseline
 that a concept network is compared with.
 
-Rollouts run in `--workers` local processes (one per core by default; the paper used 16). Every
+Rollouts run in `--workers` local processes (one per core by default; the paper used 16), or with
+`--backend ray` in as many Ray actors on the cluster at `--ray-address` (default: a running local Ray
+instance, else a new one; `auto`; `HOST:PORT`). Both give the same batches, so a run may resume on the
+other backend; a Ray worker that dies is replaced with new seeds and the run goes on. Every
 `--eval-every` updates the deterministic policy is evaluated on `--eval-episodes` episodes of a
 separately seeded environment and the run is checkpointed (`trpo.npz`, and `best.npz` whenever the
 evaluation success rate improves: TRPO with clipped actions can drift after it has learned). A killed run
@@ -46,7 +49,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--steps', type=common.count, required=True, help='environment steps to train for')
     parser.add_argument('--seed', type=common.seed, default=0)
     parser.add_argument('--out', type=common.output_folder, required=True)
-    parser.add_argument('--workers', type=common.non_negative, default=None, help='rollout processes (default: cores)')
+    parser.add_argument('--workers', type=common.non_negative, default=None, help='rollout workers (default: cores)')
+    common.add_backend_arguments(parser)
     parser.add_argument('--eval-every', type=common.count, default=25, help='updates between evaluations')
     parser.add_argument('--eval-episodes', type=common.count, default=20)
     parser.add_argument('--target-success', type=float, default=None,
@@ -68,7 +72,7 @@ def _configs(args):
     """The run's config and TRPO's, from the flags."""
     config = training.ConceptTrainingConfig(
         concept=args.concept, steps=args.steps, task_overrides=common.parse_overrides(args.set),
-        workers=args.workers, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
+        workers=args.workers, backend=args.backend, ray_address=args.ray_address, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
         target_success=args.target_success, init_from=args.init_from,
         replay_failed_starts=args.replay_failed_starts)
     trpo_overrides = common.parse_overrides(args.trpo, '--trpo')

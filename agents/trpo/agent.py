@@ -19,6 +19,7 @@ import numpy as np
 from agents import checkpointing
 from agents import core
 from agents import observations as observations_lib
+from agents import ray_runtime
 from agents import running_stats
 from agents.trpo import actor as trpo_actor
 from agents.trpo import config as trpo_config
@@ -43,6 +44,22 @@ def with_time_left(inputs: learning.LearnerInputs, steps: np.ndarray,
                            discounts=discounts)
 
 
+def make_workers(env_factory: workers_lib.EnvFactory, seed: int, num_workers: int,
+                 scale_actions: bool = False, backend: str = 'local',
+                 ray_address: Optional[str] = None) -> workers_lib.RolloutWorkers:
+    """`num_workers` rollout workers of `backend`: 'local' steps 0 or 1 environment in this process and
+    more in as many processes; 'ray' runs them as Ray actors (at least one)."""
+    ray_runtime.check_backend(backend)
+    if num_workers < 0:
+        raise ValueError(f'`num_workers` must be >= 0, got {num_workers!r}')
+    if backend == 'ray':
+        from agents.trpo import ray_workers  # pylint: disable=import-outside-toplevel
+        return ray_workers.RayWorkers(env_factory, seed, max(num_workers, 1), scale_actions, ray_address)
+    if num_workers <= 1:
+        return workers_lib.InProcessWorkers(env_factory, seed, scale_actions=scale_actions)
+    return workers_lib.LocalProcessWorkers(env_factory, seed, num_workers, scale_actions=scale_actions)
+
+
 class TRPO(core.VariableSource, core.Saveable):
     """Baselines-style parallel TRPO on a dm_env with bounded continuous actions.
 
@@ -52,14 +69,18 @@ class TRPO(core.VariableSource, core.Saveable):
       config: hyperparameters; defaults are the paper's.
       seed: seeds parameters, value minibatches, environments and action noise.
       num_workers: overrides `config.num_workers`; 0 or 1 steps the environment in
-        this process, more starts that many processes.
-      workers: a ready `RolloutWorkers` to use instead (e.g. a distributed engine).
+        this process (local backend), more starts that many processes or Ray actors.
+      workers: a ready `RolloutWorkers` to use instead.
+      backend: 'local' (processes on this machine) or 'ray' (actors on a Ray cluster); both
+        give the same batches.
+      ray_address: with the 'ray' backend, the cluster to join (`agents.ray_runtime.connect`).
     """
 
     def __init__(self, env_factory: workers_lib.EnvFactory,
                  config: Optional[trpo_config.TRPOConfig] = None, seed: int = 0,
                  num_workers: Optional[int] = None,
-                 workers: Optional[workers_lib.RolloutWorkers] = None):
+                 workers: Optional[workers_lib.RolloutWorkers] = None,
+                 backend: str = 'local', ray_address: Optional[str] = None):
         self.config = config = config if config is not None else trpo_config.TRPOConfig()
         self._env_factory = env_factory
         self._seed = seed
@@ -85,14 +106,8 @@ class TRPO(core.VariableSource, core.Saveable):
 
         if workers is None:
             num_workers = config.num_workers if num_workers is None else num_workers
-            if num_workers < 0:
-                raise ValueError(f'`num_workers` must be >= 0, got {num_workers!r}')
-            if num_workers <= 1:
-                workers = workers_lib.InProcessWorkers(env_factory, seed,
-                                                       scale_actions=config.scale_actions)
-            else:
-                workers = workers_lib.LocalProcessWorkers(env_factory, seed, num_workers,
-                                                          scale_actions=config.scale_actions)
+            workers = make_workers(env_factory, seed, num_workers, config.scale_actions, backend,
+                                   ray_address)
         self.workers = workers
 
         self.num_steps = 0
@@ -150,6 +165,7 @@ class TRPO(core.VariableSource, core.Saveable):
             episode_lengths=batch.episode_lengths.tolist(),
             mean_episode_return=(float(np.mean(batch.episode_returns))
                                  if len(batch.episode_returns) else math.nan),
+            restarted_workers=batch.restarted_workers.tolist(),
             num_truncations=int(batch.truncations.sum()),
             num_terminations=int(batch.terminations.sum()),
             num_updates=self.num_updates, num_steps=self.num_steps,
@@ -279,11 +295,13 @@ class TRPO(core.VariableSource, core.Saveable):
 
     @classmethod
     def from_checkpoint(cls, path: str, env_factory: workers_lib.EnvFactory,
-                        seed: int = 0, num_workers: Optional[int] = None, workers: bool = False) -> 'TRPO':
+                        seed: int = 0, num_workers: Optional[int] = None, workers: bool = False,
+                        backend: str = 'local', ray_address: Optional[str] = None) -> 'TRPO':
         """Builds an agent with the checkpoint's config and restores its state (`workers`: and its
-        workers' rollouts, to resume training)."""
+        workers' rollouts, to resume training, on either backend)."""
         config = cls.checkpoint_config(path)
-        agent = cls(env_factory, config, seed=seed, num_workers=num_workers)
+        agent = cls(env_factory, config, seed=seed, num_workers=num_workers, backend=backend,
+                    ray_address=ray_address)
         try:
             agent.restore(path, workers=workers)
         except BaseException:

@@ -1,8 +1,8 @@
 """Rollout workers: environments stepped by numpy actors, in-process or in processes.
 
 The learner only sees the abstract `RolloutWorkers` (`collect(...) -> Batch`,
-`close()`), so a distributed engine (e.g. Ray actors) can replace the local process
-pool without touching the learner. Each worker owns one environment, made in the
+`close()`), so a distributed engine (`agents.trpo.ray_workers`: Ray actors) replaces the
+local process pool without touching the learner. Each worker owns one environment, made in the
 worker by a picklable `env_factory(seed) -> dm_env.Environment`, and keeps its state
 across `collect` calls: like Baselines, episodes run on across batches.
 
@@ -40,6 +40,7 @@ class Batch(NamedTuple):
     steps: np.ndarray  # (T,) int64, the action's step within its episode, 0 the first.
     episode_returns: np.ndarray  # (E,) float64, episodes that finished in this batch.
     episode_lengths: np.ndarray  # (E,) int64.
+    restarted_workers: np.ndarray  # (R,) int64, workers that died and were replaced for this batch.
     environment_seconds: float  # Summed over workers: env.step/reset.
     actor_seconds: float  # Summed over workers: numpy policy sampling.
 
@@ -63,17 +64,20 @@ def split_steps(num_steps: int, num_workers: int) -> List[int]:
             for i in range(num_workers)]
 
 
-def worker_seeds(seed: int, index: int):
-    """(environment seed, actor seed) of worker `index`, independent streams."""
-    env_seed, actor_seed = np.random.SeedSequence([seed, index]).generate_state(2)
+def worker_seeds(seed: int, index: int, generation: int = 0):
+    """(environment seed, actor seed) of worker `index`, independent streams; a worker restarted after
+    it died (`generation` 1, 2, ...) draws new ones, so that it does not repeat its first episodes."""
+    entropy = [seed, index] if generation == 0 else [seed, index, generation]
+    env_seed, actor_seed = np.random.SeedSequence(entropy).generate_state(2)
     return int(env_seed), int(actor_seed)
 
 
 class Rollout:
     """One environment and one numpy actor; the unit every worker kind runs."""
 
-    def __init__(self, env_factory: EnvFactory, seed: int, index: int, scale_actions: bool = False):
-        env_seed, self._actor_seed = worker_seeds(seed, index)
+    def __init__(self, env_factory: EnvFactory, seed: int, index: int, scale_actions: bool = False,
+                 generation: int = 0):
+        env_seed, self._actor_seed = worker_seeds(seed, index, generation)
         self._scale_actions = scale_actions
         self._env = env_factory(env_seed)
         self._observation_spec = self._env.observation_spec()
@@ -213,7 +217,8 @@ class Rollout:
 
         return Batch(observations, actions, rewards, discounts, next_observations, ends,
                      truncations, terminations, steps, np.asarray(episode_returns, np.float64),
-                     np.asarray(episode_lengths, np.int64), env_seconds, actor_seconds)
+                     np.asarray(episode_lengths, np.int64), np.zeros(0, np.int64), env_seconds,
+                     actor_seconds)
 
     def close(self) -> None:
         self._env.close()

@@ -19,6 +19,7 @@ import math
 import time
 from typing import Any, Dict, List, Mapping, Optional
 
+from agents import ray_runtime
 from agents.trpo import agent as trpo_agent
 from agents.trpo import config as trpo_config
 from cnrl_suite import evaluation
@@ -43,8 +44,13 @@ class ConceptTrainingConfig:
     steps: int
     # Fields of the task's config to change, e.g. {'alpha_h': 1.0}; empty is the task as configured.
     task_overrides: Mapping[str, Any] = dataclasses.field(default_factory=dict)
-    # Rollout processes (None: one per core; 0 or 1 steps the environment in this process).
+    # Rollout workers (None: one per core; 0 or 1 steps the environment in this process).
     workers: Optional[int] = None
+    # Where the workers run: 'local' processes or 'ray' actors (same batches); and the Ray cluster to
+    # join (None: a running local one, else a new one; 'auto'; 'HOST:PORT'). Not part of the settings:
+    # a run may resume on the other backend.
+    backend: str = 'local'
+    ray_address: Optional[str] = None
     # Updates between evaluations, and episodes per evaluation.
     eval_every: int = 25
     eval_episodes: int = 20
@@ -62,6 +68,7 @@ class ConceptTrainingConfig:
 
     def __post_init__(self):
         configs.check_fields(self)
+        ray_runtime.check_backend(self.backend)
         tasks.make_config(self.concept, **self.task_overrides)  # Raises for unknown or bad fields.
 
     def base_trpo_config(self) -> trpo_config.TRPOConfig:
@@ -137,12 +144,14 @@ class _ConceptRun:
         stored = self.run.load()
         if stored is not None:
             self.agent = trpo_agent.TRPO.from_checkpoint(self.run.checkpoint, factory, seed=seed,
-                                                         num_workers=config.workers, workers=True)
+                                                         num_workers=config.workers, workers=True,
+                                                         backend=config.backend, ray_address=config.ray_address)
             self.progress = stored
             print(f'resuming from {self.run.checkpoint}: {self.agent.num_steps} steps, '
                   f'{self.agent.num_updates} updates')
         else:
-            self.agent = trpo_agent.TRPO(factory, trpo, seed=seed, num_workers=config.workers)
+            self.agent = trpo_agent.TRPO(factory, trpo, seed=seed, num_workers=config.workers,
+                                         backend=config.backend, ray_address=config.ray_address)
             if config.init_from:
                 try:
                     self.agent.load_weights(config.init_from)
@@ -185,6 +194,11 @@ class _ConceptRun:
             metrics = agent.update()
             bar.n = min(agent.num_steps, config.steps)
             bar.refresh()
+            if metrics['restarted_workers']:
+                progress.setdefault('worker_restarts', []).append(
+                    dict(updates=agent.num_updates, workers=metrics['restarted_workers']))
+                bar.write(f'update {agent.num_updates}: rollout worker(s) {metrics["restarted_workers"]} '
+                          'died; replaced with new seeds, their segments collected again')
             progress['updates'].append(dict(
                 updates=agent.num_updates, env_steps=agent.num_steps,
                 mean_episode_return=metrics['mean_episode_return'], episodes=len(metrics['episode_returns']),

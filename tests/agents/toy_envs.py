@@ -156,3 +156,20 @@ class Countdown(dm_env.Environment):
 
     def action_spec(self):
         return specs.BoundedArray((1,), np.float32, -1.0, 1.0, 'force')
+
+
+class DyingPointReach(PointReach):
+    """A PointReach whose process exits at its fourth step when built from one of `die_seeds`: a
+    rollout worker whose machine goes away mid-batch."""
+
+    def __init__(self, seed: int, die_seeds=(), time_limit: int = 7):
+        super().__init__(seed, time_limit)
+        self._dies = seed in die_seeds
+        self._calls = 0
+
+    def step(self, action):
+        self._calls += 1
+        if self._dies and self._calls == 4:
+            import os  # pylint: disable=import-outside-toplevel
+            os._exit(1)  # pylint: disable=protected-access
+        return super().step(action)
