@@ -1,0 +1,63 @@
+"""launch.baselines --agent: each Stable-Baselines3 baseline end to end on a tiny budget, resumed, and its
+refusals."""
+
+import json
+
+import pytest
+
+pytest.importorskip('stable_baselines3')
+pytest.importorskip('sb3_contrib')
+
+from launch import baselines  # pylint: disable=wrong-import-position
+
+_OUTPUTS = ('model.zip', 'progress.json', 'evaluations.csv', 'learning_curve.png', 'result.json')
+
+
+@pytest.mark.parametrize('agent', ['ppo', 'sac', 'trpo'])
+def test_each_control_baseline_trains_evaluates_and_writes_its_outputs(agent, tmp_path):
+    out = tmp_path / agent
+    result = baselines.main(['--agent', agent, '--task', 'orient', '--steps', '300', '--eval-every', '150',
+                             '--eval-episodes', '1', '--seed', '2', '--out', str(out)])
+    for name in _OUTPUTS:
+        assert (out / name).exists(), name
+    progress = json.loads((out / 'progress.json').read_text())
+    assert [e['env_steps'] for e in progress['evaluations']] == [150, 300]
+    assert result['env_steps'] == 300 and result['settings']['agent'] == agent
+    assert 0.0 <= result['final_success_rate'] <= 1.0 and result['wall_seconds'] > 0
+
+
+def test_a_baseline_resumes_from_its_checkpoint_and_refuses_other_settings(tmp_path, capsys):
+    out = tmp_path / 'ppo'
+    flags = ['--agent', 'ppo', '--task', 'lift', '--eval-every', '128', '--eval-episodes', '1', '--out', str(out)]
+    baselines.main(flags + ['--steps', '256'])
+    resumed = baselines.main(flags + ['--steps', '512'])
+    assert 'resuming from' in capsys.readouterr().out
+    assert resumed['env_steps'] == 512 and len(resumed['commands']) == 2
+    progress = json.loads((out / 'progress.json').read_text())
+    assert [e['env_steps'] for e in progress['evaluations']] == [128, 256, 384, 512]
+    with pytest.raises(SystemExit):
+        baselines.main(flags + ['--steps', '512', '--seed', '9'])
+    assert 'holds a run with' in capsys.readouterr().err
+
+
+@pytest.mark.parametrize('agent', ['dqn', 'maskable_ppo'])
+def test_each_selector_baseline_counts_environment_steps_and_is_evaluated_in_the_network(agent, tmp_path):
+    out = tmp_path / agent
+    result = baselines.main(['--agent', agent, '--selector', 'root', '--steps', '400', '--eval-every', '400',
+                             '--eval-episodes', '1', '--out', str(out)])
+    assert result['env_steps'] >= 400 and result['decisions'] < result['env_steps']  # A child runs many steps.
+    evaluation = json.loads((out / 'progress.json').read_text())['evaluations'][-1]
+    assert {'success_rate', 'task_success_rate'} <= evaluation.keys()
+
+
+@pytest.mark.parametrize('flags, message', [
+    (['--agent', 'ppo', '--selector', 'root', '--steps', '10'], 'ppo learns a control concept'),
+    (['--agent', 'dqn', '--task', 'lift', '--steps', '10'], 'dqn learns a selector of the two-level network'),
+    (['--agent', 'sac', '--task', 'lift', '--selector', 'root', '--steps', '10'], '--agent needs --steps, --out'),
+    (['--agent', 'sac', '--task', 'lift'], '--agent needs --steps, --out and one of'),
+])
+def test_bad_combinations_are_refused_before_any_work(flags, message, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        baselines.main(flags + ['--out', str(tmp_path / 'x')])
+    assert exit_info.value.code == 2 and message in capsys.readouterr().err
+    assert not (tmp_path / 'x').exists()
