@@ -16,6 +16,7 @@ from typing import Any, Dict, List, Optional
 import numpy as np
 
 from agents import ray_runtime
+from agents.trpo import workers as workers_lib
 from cnrl_suite import hierarchy
 from cnrl_suite import kinematics
 from cnrl_suite import learned
@@ -207,7 +208,7 @@ def summarize(records: List[EpisodeRecord], seed: int, wall_seconds: float) -> N
 
 def shards(episodes: int, workers: int) -> List[tuple]:
     """(first episode, count) of each worker's contiguous share, the first workers taking the remainder."""
-    counts = [episodes // workers + (i < episodes % workers) for i in range(min(workers, episodes))]
+    counts = workers_lib.split_steps(episodes, min(workers, episodes))
     firsts = np.cumsum([0] + counts[:-1]).tolist()
     return list(zip(firsts, counts))
 

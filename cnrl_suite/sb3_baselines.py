@@ -11,13 +11,15 @@ task's reward and ends); DQN and MaskablePPO learn a selector of the two-level n
 concepts, in its SMDP (`gym_envs.SelectorEnv`: DQN with the paper's no-op variant, as our DQN trains,
 MaskablePPO with masks). Each agent keeps its library's default hyperparameters, on the CPU.
 
-Every `eval_every` environment steps the deterministic policy is evaluated as ours are
-(`evaluation.evaluate_concept` in the task, or `evaluation.evaluate_network` with the policy as the
-selector's, masks on) and the run is checkpointed: `model.zip` (and the replay buffer of the
-off-policy agents) written atomically, then `progress.json`. A run started again with the same folder
-and settings resumes from there; unlike ours, not bit for bit (the library does not save its
-environments' and samplers' state). The budget counts environment steps for the selectors too, as
-ours does: a decision takes as many steps as its child ran.
+Before training and every `eval_every` environment steps the deterministic policy is evaluated as ours
+are (`evaluation.evaluate_concept` in the task, or `evaluation.evaluate_network` with the policy as the
+selector's) and the run is checkpointed: `model.zip` (and the replay buffer of the off-policy agents)
+written atomically, then `progress.json`. A selector is evaluated in the variant it trained in: DQN in
+the no-op variant, as `train_selector` evaluates ours, MaskablePPO with masks, where most choices are
+forced; the evaluation before training says what an untrained policy scores there. A run started again
+with the same folder and settings resumes from there; unlike ours, not bit for bit (the library does not
+save its environments' and samplers' state). The budget counts environment steps for the selectors too,
+as ours does: a decision takes as many steps as its child ran.
 """
 
 import dataclasses
@@ -30,6 +32,7 @@ import numpy as np
 from cnrl_suite import evaluation
 from cnrl_suite import gym_envs
 from cnrl_suite import library
+from cnrl_suite import progress as progress_bars
 from cnrl_suite import seeding
 from cnrl_suite.training import runs
 from tasks.shared import configs
@@ -64,6 +67,9 @@ class BaselineConfig:
     # Environment steps between evaluations, and episodes per evaluation (ours: 25 updates of 1,024, 20).
     eval_every: int = 25_600
     eval_episodes: int = 20
+    # A selector's evaluation variant: 'noop' or 'mask'; None for the one it trains in (DQN 'noop',
+    # MaskablePPO 'mask'). Control agents have none.
+    eval_invalid_child: Optional[str] = None
 
     FIELD_BOUNDS = dict(steps=configs.COUNT, eval_every=configs.COUNT, eval_episodes=configs.COUNT)
 
@@ -78,17 +84,33 @@ class BaselineConfig:
                                  f'{library.GRASP!r}), not {self.target!r}')
         else:
             raise ValueError(f'`agent` must be one of {CONTROL_AGENTS + SELECTOR_AGENTS}, got {self.agent!r}')
+        if self.eval_invalid_child is not None:
+            if not self.is_selector:
+                raise ValueError(f'`eval_invalid_child` is a selector\'s evaluation variant; {self.agent} learns a '
+                                 'control concept')
+            if self.eval_invalid_child not in ('noop', 'mask'):
+                raise ValueError(f'`eval_invalid_child` must be "noop" or "mask", got {self.eval_invalid_child!r}')
 
     @property
     def is_selector(self) -> bool:
         return self.agent in SELECTOR_AGENTS
+
+    @property
+    def training_variant(self) -> str:
+        """How the selector's environment treats a child outside its region: MaskablePPO masks it,
+        DQN may choose it and gets a no-op step (the paper's variant)."""
+        return 'mask' if self.agent == 'maskable_ppo' else 'noop'
+
+    @property
+    def evaluation_variant(self) -> str:
+        return self.eval_invalid_child or self.training_variant
 
 
 def make_environment(config: BaselineConfig, seed: int):
     """The Gymnasium environment the agent trains in, seeded from the run's seed."""
     if config.is_selector:
         environment = gym_envs.SelectorEnv('multilevel', 'learned', config.target,
-                                           invalid_child='mask' if config.agent == 'maskable_ppo' else 'noop')
+                                           invalid_child=config.training_variant)
     else:
         environment = gym_envs.make_task(config.target, flatten=True)
     environment.reset(seed=seeding.derive(seed, 'environment'))
@@ -143,10 +165,11 @@ def evaluate(config: BaselineConfig, model, environment, seed: int, network=None
 
 
 def selector_network(config: BaselineConfig, model):
-    """The deployed two-level network (masks on) with `model` as the selector's policy; it follows the
-    model as it learns."""
+    """The two-level network with `model` as the selector's policy (it follows the model as it learns),
+    in the evaluation variant for the selector (the other selector masks, as deployed)."""
     keyword = library.policy_keyword('multilevel', config.target)
-    return library.build('multilevel', 'learned', invalid_child='mask', **{keyword: SelectorPolicy(model, config.agent)})
+    return library.build('multilevel', 'learned', invalid_child={config.target: config.evaluation_variant},
+                         **{keyword: SelectorPolicy(model, config.agent)})
 
 
 def _save_atomically(save, path: str) -> None:
@@ -156,17 +179,19 @@ def _save_atomically(save, path: str) -> None:
     os.replace(temporary, path)
 
 
-def train_baseline(config: BaselineConfig, out_dir: str, seed: int = 0,
-                   command: Optional[str] = None) -> Dict[str, Any]:
+def train_baseline(config: BaselineConfig, out_dir: str, seed: int = 0, command: Optional[str] = None,
+                   progress_bar: bool = False) -> Dict[str, Any]:
     """Trains `config.agent` into `out_dir` (`model.zip`, `progress.json`, `evaluations.csv`,
     `learning_curve.png`, `result.json`); returns the result.
 
     Raises:
       ValueError: `out_dir` holds a run with other settings.
     """
-    from stable_baselines3.common import callbacks  # pylint: disable=import-outside-toplevel
+    from stable_baselines3.common import callbacks, logger  # pylint: disable=import-outside-toplevel
     settings = dict(agent=config.agent, target=config.target, seed=seed, eval_every=config.eval_every,
                     eval_episodes=config.eval_episodes)
+    if config.is_selector:
+        settings['eval_invalid_child'] = config.evaluation_variant
     progress_path = os.path.join(out_dir, runs.PROGRESS_FILE)
     model_path, replay_path = os.path.join(out_dir, MODEL_FILE), os.path.join(out_dir, REPLAY_FILE)
     environment = make_environment(config, seed)
@@ -184,9 +209,14 @@ def train_baseline(config: BaselineConfig, out_dir: str, seed: int = 0,
         progress = dict(settings=settings, env_steps=0, decisions=0, evaluations=[], wall_seconds=0.0, commands=[])
         model = agent_class('MlpPolicy', environment, seed=seeding.derive(seed, 'agent') % 2 ** 31, device='cpu',
                             verbose=0)
+    # The library's own logger would make an empty folder in the temporary directory on every `learn`;
+    # the run's figures are ours (`progress.json`).
+    model.set_logger(logger.Logger(folder=None, output_formats=[]))
     progress['commands'].append(command or f'train_baseline({config!r}, seed={seed})')
     network = selector_network(config, model) if config.is_selector else None
     clock = [time.perf_counter()]
+    bar = progress_bars.bar(total=config.steps, initial=min(progress['env_steps'], config.steps), unit='step',
+                            desc=f'{config.agent} {config.target}', disable=not progress_bar)
 
     def checkpoint():
         now = time.perf_counter()
@@ -212,17 +242,25 @@ def train_baseline(config: BaselineConfig, out_dir: str, seed: int = 0,
 
         def _on_step(self) -> bool:
             infos = self.locals['infos']
+            steps = sum(info.get('env_steps', 1) for info in infos)
             progress['decisions'] += len(infos)
-            progress['env_steps'] += sum(info.get('env_steps', 1) for info in infos)
-            evaluations = progress['evaluations']
-            last = evaluations[-1]['env_steps'] if evaluations else 0
-            if progress['env_steps'] - last >= config.eval_every:
+            progress['env_steps'] += steps
+            bar.update(steps)
+            evaluations = progress['evaluations']  # The untrained policy's at least.
+            if progress['env_steps'] - evaluations[-1]['env_steps'] >= config.eval_every:
                 evaluate_and_checkpoint()
+                bar.set_postfix(success=f"{evaluations[-1]['success_rate']:.2f}")
             return progress['env_steps'] < config.steps
 
+    if not progress['evaluations']:
+        evaluate_and_checkpoint()  # The untrained policy.
     if progress['env_steps'] < config.steps:
-        model.learn(total_timesteps=10 * config.steps, callback=_Budget(), reset_num_timesteps=False)
-    if not progress['evaluations'] or progress['evaluations'][-1]['env_steps'] != progress['env_steps']:
+        # The library's schedules (exploration, learning rates) span what is left of the budget; a
+        # selector's decisions are fewer than its steps, so its schedules span more than it runs.
+        model.learn(total_timesteps=config.steps - progress['env_steps'], callback=_Budget(),
+                    reset_num_timesteps=False)
+    bar.close()
+    if progress['evaluations'][-1]['env_steps'] != progress['env_steps']:
         evaluate_and_checkpoint()
     environment.close()
     evaluations = progress['evaluations']

@@ -25,7 +25,8 @@ SELECTOR_SUMMARY = 'summary.json'
 
 
 def load_selector_runs(patterns):
-    """(folder, progress, result) of each finished `train_selector` run the glob patterns match."""
+    """(folder, progress, result) of each finished `train_selector` (or `launch.baselines`) run the glob
+    patterns match."""
     runs = []
     for pattern in patterns:
         for directory in sorted(glob.glob(pattern)):
@@ -54,8 +55,9 @@ def mean_and_band(curves):
     return mean, np.where(count > 1, t * std / np.sqrt(np.maximum(count, 1)), 0.0)
 
 
-def plot_selector_curve(runs, out: str, label=None) -> None:
-    """The mean success rate and return over seeds, with their 95% bands, on one grid of transitions."""
+def plot_selector_curve(runs, out: str, label=None, budget: Optional[int] = 22_000) -> None:
+    """The mean success rate and return over seeds, with their 95% bands, on one grid of transitions,
+    and the paper's budget (`budget`, None for no line)."""
     first = max(r[1]['evaluations'][0]['env_steps'] for r in runs)  # Every seed has a value from here.
     last = max(r[1]['evaluations'][-1]['env_steps'] for r in runs)
     grid = np.linspace(first, last, 200)
@@ -74,7 +76,8 @@ def plot_selector_curve(runs, out: str, label=None) -> None:
         axis.set_ylabel(name)
         axis.grid(alpha=0.3)
     axes[0].axhline(0.95, color='gray', linestyle='--', linewidth=1, label='95% success')
-    axes[0].axvline(22_000, color='red', linestyle=':', linewidth=1, label="paper's 22,000")
+    if budget is not None:
+        axes[0].axvline(budget, color='red', linestyle=':', linewidth=1, label=f"paper's {budget:,}")
     axes[0].legend(loc='lower right')
     selector = runs[0][2].get('selector', 'grasp_and_stack')  # Runs before --selector trained the root.
     figure.suptitle(label or f"{runs[0][2]['network']} network, {selector} selector (DQN)")
@@ -97,6 +100,26 @@ def summarize_selector_runs(runs) -> dict:
         max_env_steps_to_95=max((s['env_steps_to_95'] for s in reached), default=None),
         mean_final_success_rate=statistics.mean(s['final_success_rate'] for s in per_seed),
         per_seed=per_seed)
+
+
+def summarize_baseline_runs(runs) -> dict:
+    """Per-seed and mean environment steps to 95% success, success rates before training and at the end,
+    and wall times of `launch.baselines` runs (as `load_selector_runs` loads them)."""
+    per_seed = []
+    for _, progress, result in runs:
+        first = progress['evaluations'][0]
+        per_seed.append(dict(
+            seed=result['settings']['seed'], env_steps_to_95=result['env_steps_to_95'],
+            untrained_success_rate=first['success_rate'] if first['env_steps'] == 0 else None,
+            final_success_rate=result['final_success_rate'], best_success_rate=result['best_success_rate'],
+            env_steps=result['env_steps'], decisions=result['decisions'], wall_seconds=result['wall_seconds']))
+    reached = [s['env_steps_to_95'] for s in per_seed if s['env_steps_to_95'] is not None]
+    settings = runs[0][2]['settings']
+    return dict(
+        agent=settings['agent'], target=settings['target'], seeds=len(runs), seeds_reaching_95=len(reached),
+        mean_env_steps_to_95=statistics.mean(reached) if reached else None, max_env_steps_to_95=max(reached, default=None),
+        mean_final_success_rate=statistics.mean(s['final_success_rate'] for s in per_seed),
+        mean_wall_seconds=statistics.mean(s['wall_seconds'] for s in per_seed), per_seed=per_seed)
 
 
 def load_concept_runs(patterns):

@@ -9,8 +9,8 @@
 Seed S runs `python -m launch.<launcher> FLAGS --seed S --out OUT/seed-S` in a Ray task of
 `cpus_per_seed` CPUs, its output in `OUT/seed-S/log.txt`. A seed whose folder holds a `result.json` is
 finished and skipped; any other starts, and its launcher resumes its own run from its last checkpoint.
-`launch.sweep` then summarizes the finished ones as `launch.plot_selector` (selectors) or
-`launch.plot_concepts` (control concepts) does.
+`launch.sweep` then summarizes the finished ones as `launch.plot_selector` (selectors, and
+`launch.baselines --agent` seeds) or `launch.plot_concepts` (control concepts) does.
 """
 
 import contextlib
@@ -26,7 +26,7 @@ from typing import Dict, List, Optional, Sequence
 from agents import ray_runtime
 from cnrl_suite.training import runs
 
-LAUNCHERS = ('train_selector', 'train_concept')
+LAUNCHERS = ('train_selector', 'train_concept', 'baselines')
 # Flags the sweep sets for each seed.
 SWEEP_FLAGS = ('--seed', '--out', '--json')
 LOG_FILE = 'log.txt'
@@ -53,6 +53,8 @@ def check_flags(launcher: str, flags: Sequence[str]) -> None:
     for flag in flags:
         if flag.split('=')[0] in SWEEP_FLAGS:
             raise ValueError(f'{flag.split("=")[0]} is set by the sweep for each seed; leave it out')
+    if launcher == 'baselines' and not any(flag.split('=')[0] == '--agent' for flag in flags):
+        raise ValueError('a sweep of baselines trains an agent: give --agent')
 
 
 def seed_folder(out: str, seed: int) -> str:

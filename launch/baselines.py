@@ -14,10 +14,12 @@ Stack on the task's own starts, not the recorded hand-offs it trained on half th
 With `--agent` it trains a Stable-Baselines3 (or sb3-contrib) agent with its library's defaults instead
 (`cnrl_suite.sb3_baselines`; `pip install -e '.[baselines]'`): PPO, SAC or TRPO in a control concept's
 task, or DQN (the paper's no-op variant) or MaskablePPO (masks) as the two-level network's root or Grasp
-selector over the shipped concepts. Every `--eval-every` environment steps its deterministic policy is
-evaluated on `--eval-episodes` episodes as ours are and the run is checkpointed; OUT gets `model.zip`,
+selector over the shipped concepts. Before training and every `--eval-every` environment steps its
+deterministic policy is evaluated on `--eval-episodes` episodes as ours are (a selector in the variant it
+trains in, or `--eval-invalid-child`) and the run is checkpointed; OUT gets `model.zip`,
 `progress.json`, `evaluations.csv`, `learning_curve.png` and `result.json` (`env_steps_to_95`), and
-a killed run started again with the same OUT resumes from its last checkpoint.
+a killed run started again with the same OUT resumes from its last checkpoint. `launch.sweep ... --
+baselines --agent A ...` runs it over seeds.
 """
 
 import argparse
@@ -50,9 +52,9 @@ def _train(parser, args, argv):
                      'maskable_ppo)')
     try:
         config = sb3_baselines.BaselineConfig(args.agent, args.task or _SELECTORS[args.selector], args.steps,
-                                              args.eval_every, args.eval_episodes)
+                                              args.eval_every, args.eval_episodes, args.eval_invalid_child)
         command = ' '.join(['python -m launch.baselines'] + [shlex.quote(a) for a in argv])
-        result = sb3_baselines.train_baseline(config, args.out, args.seed, command)
+        result = sb3_baselines.train_baseline(config, args.out, args.seed, command, progress_bar=not args.no_progress)
     except ValueError as e:
         parser.error(str(e))
     first = result['env_steps_to_95']
@@ -76,6 +78,10 @@ def main(argv=None):
     parser.add_argument('--out', type=common.output_folder)
     parser.add_argument('--eval-every', type=common.count, default=25_600, help='environment steps between evaluations')
     parser.add_argument('--eval-episodes', type=common.count, default=20)
+    parser.add_argument('--no-progress', action='store_true')
+    parser.add_argument('--eval-invalid-child', choices=('noop', 'mask'), default=None,
+                        help="a selector's evaluation variant (default: the one it trains in, DQN's noop, "
+                             "MaskablePPO's mask)")
     args = parser.parse_args(argv)
     if args.agent:
         return _train(parser, args, argv)

@@ -4,15 +4,18 @@
       --concepts learned --selector grasp --max-env-steps 22000
   python -m launch.sweep --seeds 0-2 --out runs/lift-sweep --cpus-per-seed 1 -- train_concept \
       --concept lift --steps 1000000
+  python -m launch.sweep --seeds 0-9 --cpus-per-seed 2 --out runs/sb3-dqn-root -- baselines --agent dqn \
+      --selector root --steps 22000 --eval-every 5000 --eval-episodes 10
 
 Seed S runs the launcher's flags with `--seed S --out OUT/seed-S` in a Ray task of `--cpus-per-seed`
 CPUs (default 1; a `train_concept` seed without `--workers` steps its environments with as many), its
 output in `OUT/seed-S/log.txt`. Started again, the sweep skips the seeds that finished (their
 `result.json`) and the others resume from their checkpoints. At the end the finished seeds are
 summarized as `launch.plot_selector` (`OUT/selector_curve.png`, `OUT/summary.json`) or
-`launch.plot_concepts` (`OUT/concept_curve.png`) does; `OUT/sweep.json` says which seeds ran, which had
-finished before and which failed (the sweep then exits with status 1). `--ray-address` joins a cluster
-(default: a running local Ray instance, else a new one on this machine).
+`launch.plot_concepts` (`OUT/concept_curve.png`) does, and `launch.baselines --agent` seeds as selectors
+are, with wall times (`OUT/summary.json`, `OUT/selector_curve.png`); `OUT/sweep.json` says which seeds
+ran, which had finished before and which failed (the sweep then exits with status 1). `--ray-address`
+joins a cluster (default: a running local Ray instance, else a new one on this machine).
 """
 
 import argparse
@@ -21,6 +24,7 @@ import os
 import statistics
 import sys
 
+from cnrl_suite import library
 from cnrl_suite import seed_summaries
 from cnrl_suite import sweep
 from cnrl_suite.training import runs as runs_lib
@@ -37,10 +41,17 @@ def _seeds(text):
 def _summarize(result, out: str) -> str:
     """Draws the finished seeds as the plotting launcher does; returns what to print."""
     folders = [sweep.seed_folder(os.path.abspath(out), s) for s in result.finished]
-    if result.launcher == 'train_selector':
+    if result.launcher in ('train_selector', 'baselines'):
         runs = seed_summaries.load_selector_runs(folders)
-        seed_summaries.plot_selector_curve(runs, out)
-        summary = seed_summaries.summarize_selector_runs(runs)
+        if result.launcher == 'baselines':
+            settings = runs[0][2]['settings']
+            seed_summaries.plot_selector_curve(
+                runs, out, label=f"{settings['agent']} on {settings['target']} (Stable-Baselines3 defaults)",
+                budget=22_000 if settings['target'] in (library.ROOT, library.GRASP) else None)
+            summary = seed_summaries.summarize_baseline_runs(runs)
+        else:
+            seed_summaries.plot_selector_curve(runs, out)
+            summary = seed_summaries.summarize_selector_runs(runs)
         common.write_json(os.path.join(out, seed_summaries.SELECTOR_SUMMARY), summary)
         return (json.dumps({k: v for k, v in summary.items() if k != 'per_seed'}, indent=2)
                 + f'\nwrote {os.path.join(out, seed_summaries.SELECTOR_CURVE)} and {seed_summaries.SELECTOR_SUMMARY}\n')

@@ -2,12 +2,15 @@
 refusals."""
 
 import json
+import types
 
 import pytest
 
 pytest.importorskip('stable_baselines3')
 pytest.importorskip('sb3_contrib')
 
+from cnrl_suite import library  # pylint: disable=wrong-import-position
+from cnrl_suite import sb3_baselines  # pylint: disable=wrong-import-position
 from launch import baselines  # pylint: disable=wrong-import-position
 
 _OUTPUTS = ('model.zip', 'progress.json', 'evaluations.csv', 'learning_curve.png', 'result.json')
@@ -21,7 +24,7 @@ def test_each_control_baseline_trains_evaluates_and_writes_its_outputs(agent, tm
     for name in _OUTPUTS:
         assert (out / name).exists(), name
     progress = json.loads((out / 'progress.json').read_text())
-    assert [e['env_steps'] for e in progress['evaluations']] == [150, 300]
+    assert [e['env_steps'] for e in progress['evaluations']] == [0, 150, 300]  # The untrained policy first.
     assert result['env_steps'] == 300 and result['settings']['agent'] == agent
     assert 0.0 <= result['final_success_rate'] <= 1.0 and result['wall_seconds'] > 0
 
@@ -34,20 +37,34 @@ def test_a_baseline_resumes_from_its_checkpoint_and_refuses_other_settings(tmp_p
     assert 'resuming from' in capsys.readouterr().out
     assert resumed['env_steps'] == 512 and len(resumed['commands']) == 2
     progress = json.loads((out / 'progress.json').read_text())
-    assert [e['env_steps'] for e in progress['evaluations']] == [128, 256, 384, 512]
+    assert [e['env_steps'] for e in progress['evaluations']] == [0, 128, 256, 384, 512]
     with pytest.raises(SystemExit):
         baselines.main(flags + ['--steps', '512', '--seed', '9'])
     assert 'holds a run with' in capsys.readouterr().err
 
 
-@pytest.mark.parametrize('agent', ['dqn', 'maskable_ppo'])
-def test_each_selector_baseline_counts_environment_steps_and_is_evaluated_in_the_network(agent, tmp_path):
+@pytest.mark.parametrize('agent, variant', [('dqn', 'noop'), ('maskable_ppo', 'mask')])
+def test_each_selector_baseline_counts_environment_steps_and_is_evaluated_in_the_network(agent, variant, tmp_path):
     out = tmp_path / agent
     result = baselines.main(['--agent', agent, '--selector', 'root', '--steps', '400', '--eval-every', '400',
                              '--eval-episodes', '1', '--out', str(out)])
     assert result['env_steps'] >= 400 and result['decisions'] < result['env_steps']  # A child runs many steps.
+    assert result['settings']['eval_invalid_child'] == variant  # The variant it trained in.
     evaluation = json.loads((out / 'progress.json').read_text())['evaluations'][-1]
     assert {'success_rate', 'task_success_rate'} <= evaluation.keys()
+
+
+@pytest.mark.parametrize('agent, target, variant, variants', [
+    ('dqn', library.ROOT, None, {library.ROOT: 'noop', library.GRASP: 'mask'}),
+    ('maskable_ppo', library.ROOT, None, {library.ROOT: 'mask', library.GRASP: 'mask'}),
+    ('maskable_ppo', library.GRASP, 'noop', {library.ROOT: 'mask', library.GRASP: 'noop'}),
+])
+def test_only_the_learning_selector_is_evaluated_in_its_variant(agent, target, variant, variants):
+    config = sb3_baselines.BaselineConfig(agent, target, steps=10, eval_invalid_child=variant)
+    children = library.MULTILEVEL_CHILDREN if target == library.ROOT else library.GRASP_CHILDREN
+    model = types.SimpleNamespace(action_space=types.SimpleNamespace(n=len(children)))
+    network = sb3_baselines.selector_network(config, model)
+    assert {name: network[name].invalid_child for name in variants} == variants
 
 
 @pytest.mark.parametrize('flags, message', [
@@ -55,6 +72,8 @@ def test_each_selector_baseline_counts_environment_steps_and_is_evaluated_in_the
     (['--agent', 'dqn', '--task', 'lift', '--steps', '10'], 'dqn learns a selector of the two-level network'),
     (['--agent', 'sac', '--task', 'lift', '--selector', 'root', '--steps', '10'], '--agent needs --steps, --out'),
     (['--agent', 'sac', '--task', 'lift'], '--agent needs --steps, --out and one of'),
+    (['--agent', 'ppo', '--task', 'lift', '--steps', '10', '--eval-invalid-child', 'mask'],
+     "`eval_invalid_child` is a selector's evaluation variant"),
 ])
 def test_bad_combinations_are_refused_before_any_work(flags, message, tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_info:

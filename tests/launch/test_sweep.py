@@ -25,6 +25,8 @@ def test_seed_lists_parse_and_bad_ones_are_named():
         sweep.check_flags('train_concept', ['--concept', 'lift', '--out=x'])
     with pytest.raises(ValueError, match="a sweep runs one of .*, got 'evaluate'"):
         sweep.check_flags('evaluate', [])
+    with pytest.raises(ValueError, match='a sweep of baselines trains an agent: give --agent'):
+        sweep.check_flags('baselines', ['--task', 'lift'])
 
 
 def test_a_selector_sweep_runs_each_seed_resumes_the_unfinished_and_summarizes(ray_local, tmp_path, capsys):
@@ -70,6 +72,20 @@ def test_a_concept_sweep_ends_with_the_concept_plot(ray_local, tmp_path, capsys)
     assert (out / 'concept_curve.png').stat().st_size > 0
     assert json.loads((out / 'seed-0' / 'result.json').read_text())['env_steps'] == 512
     assert ' '.join(json.loads((out / 'sweep.json').read_text())['flags']).endswith('--workers 0')
+
+
+def test_a_baseline_sweep_summarizes_steps_to_95_and_wall_times(ray_local, tmp_path, capsys):
+    out = tmp_path / 'dqn'
+    result = sweep_launcher.main(['--seeds', '4', '--cpus-per-seed', '2', '--out', str(out), '--', 'baselines',
+                                  '--agent', 'dqn', '--selector', 'root', '--steps', '150', '--eval-every', '150',
+                                  '--eval-episodes', '1'])
+    assert (result.ran, result.failed) == ([4], {})
+    summary = json.loads((out / 'summary.json').read_text())
+    assert (summary['agent'], summary['target'], summary['seeds']) == ('dqn', 'grasp_and_stack', 1)
+    seed = summary['per_seed'][0]
+    assert seed['seed'] == 4 and seed['env_steps'] >= 150 and seed['wall_seconds'] > 0
+    assert seed['untrained_success_rate'] in (0.0, 1.0)  # One episode before training.
+    assert (out / 'selector_curve.png').stat().st_size > 0 and '"mean_wall_seconds"' in capsys.readouterr().out
 
 
 def test_the_sweep_refuses_flags_it_sets(tmp_path, capsys):
