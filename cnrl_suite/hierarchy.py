@@ -216,12 +216,14 @@ class HierarchicalLoop:
         self._stack.append(Activation(child, child.begin(self.world), outside_region=outside))
         self._count_activation(child.name)
 
-    def advance(self, stop_at: Optional[str] = None, max_steps: Optional[int] = None) -> str:
+    def advance(self, stop_at: Optional[str] = None, max_steps: Optional[int] = None,
+                until_started: Optional[str] = None) -> str:
         """Runs the network until `stop_at` (a selector's name) must decide, or the episode ends.
 
         Selectors other than `stop_at` decide with their own policies. Returns 'decision' when `stop_at`
-        waits for a decision, 'ended' when an activation of `stop_at` has just ended, 'episode_end', or
-        'paused' after `max_steps` environment steps.
+        waits for a decision, 'ended' when an activation of `stop_at` has just ended, 'started' when a
+        selector has just started `until_started` inside its region (before its first step), 'episode_end', or 'paused'
+        after `max_steps` environment steps.
         """
         self.last_terminations = []
         steps = 0
@@ -246,6 +248,9 @@ class HierarchicalLoop:
                     return 'decision'
                 index, scores = top.node.policy.select(self.selector_state(top), legal, world=self.world)
                 self.decide(int(index), scores)
+                started = self._stack[-1]
+                if started.node.name == until_started and not started.outside_region:
+                    return 'started'
                 continue
             self._env_step()
             steps += 1

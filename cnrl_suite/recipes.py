@@ -13,6 +13,7 @@ from typing import Any, Mapping, Optional
 
 from agents.dqn import config as dqn_config
 from cnrl_suite import library
+from cnrl_suite.training import runs
 
 STACK_HANDOFFS = 'stack_handoffs.npz'  # The file Stack's recorded starts go to, in a run's folder.
 
@@ -55,7 +56,7 @@ class SelectorRecipe:
     """One selector's DQN run over frozen children (`training.SelectorTrainingConfig`'s fields)."""
     selector: str
     dqn: dqn_config.DQNConfig
-    max_env_steps: int = 22_000
+    max_env_steps: int = runs.SELECTOR_BUDGET
     stop_at_target: bool = True
 
 

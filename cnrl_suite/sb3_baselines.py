@@ -13,22 +13,25 @@ MaskablePPO with masks). Each agent keeps its library's default hyperparameters,
 
 Before training and every `eval_every` environment steps the deterministic policy is evaluated as ours
 are (`evaluation.evaluate_concept` in the task, or `evaluation.evaluate_network` with the policy as the
-selector's) and the run is checkpointed: `model.zip` (and the replay buffer of the off-policy agents)
-written atomically, then `progress.json`. A selector is evaluated in the variant it trained in: DQN in
-the no-op variant, as `train_selector` evaluates ours, MaskablePPO with masks, where most choices are
-forced; the evaluation before training says what an untrained policy scores there. A run started again
-with the same folder and settings resumes from there; unlike ours, not bit for bit (the library does not
-save its environments' and samplers' state). The budget counts environment steps for the selectors too,
+selector's) and the run is checkpointed: the model, the replay buffer of the off-policy agents and the
+run's progress in one atomic file (`checkpoint.npz`), then `model.zip` for the library's own `load`. A
+selector is evaluated in the variant it trained in: DQN in the no-op variant, as `train_selector`
+evaluates ours, MaskablePPO with masks, where most choices are forced; the evaluation before training
+says what an untrained policy scores there. A run started again with the same folder and settings
+resumes from there; unlike ours, not bit for bit (the library does not save its environments' and
+samplers' state). The budget counts environment steps for the selectors too,
 as ours does: a decision takes as many steps as its child ran.
 """
 
 import dataclasses
+import io
 import os
 import time
 from typing import Any, Dict, Optional
 
 import numpy as np
 
+from agents import checkpointing
 from cnrl_suite import evaluation
 from cnrl_suite import gym_envs
 from cnrl_suite import library
@@ -40,8 +43,8 @@ from tasks.shared import configs
 CONTROL_AGENTS = ('ppo', 'sac', 'trpo')
 SELECTOR_AGENTS = ('dqn', 'maskable_ppo')
 CONTROL_TASKS = ('orient', 'lift', 'stack')
-MODEL_FILE = 'model.zip'
-REPLAY_FILE = 'replay_buffer.pkl'
+CHECKPOINT_FILE = 'checkpoint.npz'
+MODEL_FILE = 'model.zip'  # The latest model alone, for `stable_baselines3.<Agent>.load`.
 
 
 def _agent_class(agent: str):
@@ -172,11 +175,37 @@ def selector_network(config: BaselineConfig, model):
                          **{keyword: SelectorPolicy(model, config.agent)})
 
 
-def _save_atomically(save, path: str) -> None:
-    """`save(temporary path)`, then renamed over `path` (the libraries keep a name that has a suffix)."""
-    temporary = path + '.tmp'
-    save(temporary)
-    os.replace(temporary, path)
+def _saved_bytes(save) -> np.ndarray:
+    """What `save(file)` writes, as bytes in an array."""
+    buffer = io.BytesIO()
+    save(buffer)
+    return np.frombuffer(buffer.getvalue(), dtype=np.uint8)
+
+
+class _Checkpoint:
+    """A library model with its replay buffer as one `agents.checkpointing` file, which holds the run's
+    progress too (`runs.ResumableRun` saves it so), so that a kill never parts them."""
+
+    def __init__(self, model, agent: str):
+        self.model, self.agent = model, agent
+
+    def _has_replay(self) -> bool:
+        return getattr(self.model, 'replay_buffer', None) is not None
+
+    def save(self, path: str, run_state: dict) -> None:
+        arrays = {'model_zip': _saved_bytes(self.model.save)}
+        if self._has_replay():
+            arrays['replay_buffer_pkl'] = _saved_bytes(self.model.save_replay_buffer)
+        checkpointing.save(path, agent=f'sb3_{self.agent}', config={}, arrays=arrays,
+                           extra={'run_state': run_state})
+
+    @staticmethod
+    def load(path: str, agent: str, environment):
+        arrays = checkpointing.load(path, agent=f'sb3_{agent}').arrays
+        model = _agent_class(agent).load(io.BytesIO(arrays['model_zip'].tobytes()), env=environment, device='cpu')
+        if 'replay_buffer_pkl' in arrays:
+            model.load_replay_buffer(io.BytesIO(arrays['replay_buffer_pkl'].tobytes()))
+        return model
 
 
 def train_baseline(config: BaselineConfig, out_dir: str, seed: int = 0, command: Optional[str] = None,
@@ -192,23 +221,20 @@ def train_baseline(config: BaselineConfig, out_dir: str, seed: int = 0, command:
                     eval_episodes=config.eval_episodes)
     if config.is_selector:
         settings['eval_invalid_child'] = config.evaluation_variant
-    progress_path = os.path.join(out_dir, runs.PROGRESS_FILE)
-    model_path, replay_path = os.path.join(out_dir, MODEL_FILE), os.path.join(out_dir, REPLAY_FILE)
+    run = runs.ResumableRun(out_dir, settings, CHECKPOINT_FILE)
+    model_path = run.path(MODEL_FILE)
+    progress = run.load()
+    if progress is None and os.path.exists(model_path):
+        raise ValueError(f'{out_dir} holds a {MODEL_FILE} without its {CHECKPOINT_FILE}: a run saved by an '
+                         'earlier version, which this one cannot resume; use another output folder')
     environment = make_environment(config, seed)
-    agent_class = _agent_class(config.agent)
-    if os.path.exists(model_path) and os.path.exists(progress_path):
-        progress = runs.read_json(progress_path)
-        if progress['settings'] != settings:
-            raise ValueError(f'{out_dir} holds a run with {progress["settings"]}, not {settings}; use another '
-                             'output folder')
-        model = agent_class.load(model_path, env=environment, device='cpu')
-        if os.path.exists(replay_path):
-            model.load_replay_buffer(replay_path)
-        print(f'resuming from {model_path}: {progress["env_steps"]} steps')
+    if progress is not None:
+        model = _Checkpoint.load(run.checkpoint, config.agent, environment)
+        print(f'resuming from {run.checkpoint}: {progress["env_steps"]} steps')
     else:
         progress = dict(settings=settings, env_steps=0, decisions=0, evaluations=[], wall_seconds=0.0, commands=[])
-        model = agent_class('MlpPolicy', environment, seed=seeding.derive(seed, 'agent') % 2 ** 31, device='cpu',
-                            verbose=0)
+        model = _agent_class(config.agent)('MlpPolicy', environment, seed=seeding.derive(seed, 'agent') % 2 ** 31,
+                                           device='cpu', verbose=0)
     # The library's own logger would make an empty folder in the temporary directory on every `learn`;
     # the run's figures are ours (`progress.json`).
     model.set_logger(logger.Logger(folder=None, output_formats=[]))
@@ -222,12 +248,8 @@ def train_baseline(config: BaselineConfig, out_dir: str, seed: int = 0, command:
         now = time.perf_counter()
         progress['wall_seconds'] += now - clock[0]
         clock[0] = now
-        os.makedirs(out_dir, exist_ok=True)
-        _save_atomically(model.save, model_path)
-        if hasattr(model, 'replay_buffer') and model.replay_buffer is not None:
-            _save_atomically(model.save_replay_buffer, replay_path)
-        runs.write_json_atomically(progress_path, progress)
-        runs.write_csv(os.path.join(out_dir, 'evaluations.csv'), progress['evaluations'])
+        run.save(_Checkpoint(model, config.agent), progress, {'evaluations.csv': progress['evaluations']})
+        checkpointing.write_atomically(model_path, model.save)
 
     def evaluate_and_checkpoint():
         figures = evaluate(config, model, environment, seeding.derive(seed, 'evaluation', progress['env_steps']),

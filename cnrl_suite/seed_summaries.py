@@ -55,7 +55,7 @@ def mean_and_band(curves):
     return mean, np.where(count > 1, t * std / np.sqrt(np.maximum(count, 1)), 0.0)
 
 
-def plot_selector_curve(runs, out: str, label=None, budget: Optional[int] = 22_000) -> None:
+def plot_selector_curve(runs, out: str, label=None, budget: Optional[int] = runs_lib.SELECTOR_BUDGET) -> None:
     """The mean success rate and return over seeds, with their 95% bands, on one grid of transitions,
     and the paper's budget (`budget`, None for no line)."""
     first = max(r[1]['evaluations'][0]['env_steps'] for r in runs)  # Every seed has a value from here.

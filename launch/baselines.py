@@ -16,7 +16,8 @@ With `--agent` it trains a Stable-Baselines3 (or sb3-contrib) agent with its lib
 task, or DQN (the paper's no-op variant) or MaskablePPO (masks) as the two-level network's root or Grasp
 selector over the shipped concepts. Before training and every `--eval-every` environment steps its
 deterministic policy is evaluated on `--eval-episodes` episodes as ours are (a selector in the variant it
-trains in, or `--eval-invalid-child`) and the run is checkpointed; OUT gets `model.zip`,
+trains in, or `--eval-invalid-child`) and the run is checkpointed; OUT gets `checkpoint.npz` (the
+model, replay buffer and progress in one atomic file), `model.zip`,
 `progress.json`, `evaluations.csv`, `learning_curve.png` and `result.json` (`env_steps_to_95`), and
 a killed run started again with the same OUT resumes from its last checkpoint. `launch.sweep ... --
 baselines --agent A ...` runs it over seeds.
@@ -61,7 +62,8 @@ def _train(parser, args, argv):
     print(f'{args.agent} on {config.target}: {result["env_steps"]} steps, final success '
           f'{result["final_success_rate"]:.2f}, best {result["best_success_rate"]:.2f}, first 95% at '
           f'{"never" if first is None else f"{first:,}"}; {result["wall_seconds"]:.0f} s')
-    print(f'outputs: {args.out}/ (model.zip, progress.json, evaluations.csv, learning_curve.png, result.json)')
+    print(f'outputs: {args.out}/ (checkpoint.npz, model.zip, progress.json, evaluations.csv, '
+          'learning_curve.png, result.json)')
     return result
 
 

@@ -29,6 +29,7 @@ from cnrl_suite import seeding
 from cnrl_suite import timeline
 from cnrl_suite import training
 from cnrl_suite import video
+from cnrl_suite.training import runs
 from launch import common
 
 EVALUATION_EPISODES = 100
@@ -95,7 +96,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--out', type=common.output_folder, default='outputs')
     parser.add_argument('--concepts', choices=('scripted', 'learned', 'mixed'), default=None)
-    parser.add_argument('--max-env-steps', type=common.count, default=22_000)
+    parser.add_argument('--max-env-steps', type=common.count, default=runs.SELECTOR_BUDGET)
     parser.add_argument('--seed', type=common.seed, default=0)
     parser.add_argument('--bench-steps', type=common.count, default=3000)
     args = parser.parse_args(argv)

@@ -47,7 +47,7 @@ def _summarize(result, out: str) -> str:
             settings = runs[0][2]['settings']
             seed_summaries.plot_selector_curve(
                 runs, out, label=f"{settings['agent']} on {settings['target']} (Stable-Baselines3 defaults)",
-                budget=22_000 if settings['target'] in (library.ROOT, library.GRASP) else None)
+                budget=runs_lib.SELECTOR_BUDGET if settings['target'] in (library.ROOT, library.GRASP) else None)
             summary = seed_summaries.summarize_baseline_runs(runs)
         else:
             seed_summaries.plot_selector_curve(runs, out)

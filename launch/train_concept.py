@@ -27,6 +27,12 @@ the shipped Stack trained further on starts recorded in the network (`--set
 `--replay-failed-starts SHARE` begins that share of the training episodes from starts whose episodes
 failed (`tasks.shared.start_replay`); evaluations keep the task's own starts. Each worker keeps its own
 buffer, emptied when a run resumes.
+
+`--network-handoffs SHARE` begins that share of the episodes, training and evaluation, where the
+two-level network over learned concepts (fixed rules, masks) starts the concept, run afresh at each
+reset (`cnrl_suite.handoff_starts`): the concept trains inside the network with every other concept
+frozen, those of `--handoff-weights DIR` (default the shipped weights; `launch.ship_weights --dest DIR`
+fills one), e.g. `--concept stack --init-from assets/weights/stack.npz --network-handoffs 1.0`.
 """
 
 import argparse
@@ -64,6 +70,10 @@ def _parser() -> argparse.ArgumentParser:
                              'normalizer (its TRPO config, changed by --trpo); --steps counts new samples')
     parser.add_argument('--replay-failed-starts', type=float, default=0.0, metavar='SHARE',
                         help='share of training resets that replay a failed start (default 0: none)')
+    parser.add_argument('--network-handoffs', type=float, default=0.0, metavar='SHARE',
+                        help="share of resets that start where the network starts the concept (default 0)")
+    parser.add_argument('--handoff-weights', default=None, type=common.existing_folder, metavar='DIR',
+                        help='the learned concepts of that network (default: the shipped weights)')
     parser.add_argument('--no-progress', action='store_true')
     return parser
 
@@ -74,7 +84,8 @@ def _configs(args):
         concept=args.concept, steps=args.steps, task_overrides=common.parse_overrides(args.set),
         workers=args.workers, backend=args.backend, ray_address=args.ray_address, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
         target_success=args.target_success, init_from=args.init_from,
-        replay_failed_starts=args.replay_failed_starts)
+        replay_failed_starts=args.replay_failed_starts, network_handoffs=args.network_handoffs,
+        handoff_weights=args.handoff_weights)
     trpo_overrides = common.parse_overrides(args.trpo, '--trpo')
     if args.init_from:
         return config, dataclasses.replace(trpo_agent.TRPO.checkpoint_config(args.init_from), **trpo_overrides)

@@ -42,6 +42,7 @@ from agents import checkpointing
 from agents.dqn import config as dqn_config
 from cnrl_suite import library
 from cnrl_suite import training
+from cnrl_suite.training import runs
 from cnrl_suite.training import selector as selector_training
 from launch import common
 from tasks.shared import configs
@@ -50,7 +51,7 @@ from tasks.shared import configs
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     common.add_network_arguments(parser)
-    parser.add_argument('--max-env-steps', type=common.count, default=22_000)
+    parser.add_argument('--max-env-steps', type=common.count, default=runs.SELECTOR_BUDGET)
     parser.add_argument('--seed', type=common.seed, default=0)
     parser.add_argument('--out', type=common.output_folder, required=True)
     parser.add_argument('--json', default=None, type=common.output_file, help='results JSON (default OUT/result.json)')

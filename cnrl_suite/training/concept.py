@@ -23,6 +23,7 @@ from agents import ray_runtime
 from agents.trpo import agent as trpo_agent
 from agents.trpo import config as trpo_config
 from cnrl_suite import evaluation
+from cnrl_suite import handoff_starts
 from cnrl_suite import learned
 from cnrl_suite import progress as progress_bars
 from cnrl_suite import seeding
@@ -60,16 +61,39 @@ class ConceptTrainingConfig:
     init_from: Optional[str] = None
     # Share of training resets that replay a start whose episode failed (`tasks.shared.start_replay`).
     replay_failed_starts: float = 0.0
+    # Share of resets, training and evaluation, that start where the two-level network over learned
+    # concepts starts this one, made afresh (`cnrl_suite.handoff_starts`); 0: the task's own starts.
+    network_handoffs: float = 0.0
+    # The learned concepts of that network (None: the shipped weights, `learned.WEIGHTS_DIR`).
+    handoff_weights: Optional[str] = None
 
     FIELD_BOUNDS = dict(
         concept=configs.one_of(*TRAINABLE), steps=configs.COUNT, workers=configs.at_least(0),
         eval_every=configs.COUNT, eval_episodes=configs.COUNT, target_success=configs.UNIT_INTERVAL,
-        replay_failed_starts=configs.Bound(0.0, 1.0, high_open=True))
+        replay_failed_starts=configs.Bound(0.0, 1.0, high_open=True), network_handoffs=configs.UNIT_INTERVAL)
 
     def __post_init__(self):
         configs.check_fields(self)
         ray_runtime.check_backend(self.backend)
         tasks.make_config(self.concept, **self.task_overrides)  # Raises for unknown or bad fields.
+        if self.network_handoffs and self.concept not in learned.CONTROL_CONCEPTS:
+            raise ValueError(f'network hand-offs start a concept of the network ({learned.CONTROL_CONCEPTS}), '
+                             f'not {self.concept!r}')
+        if self.handoff_weights is not None and not self.network_handoffs:
+            raise ValueError('handoff_weights names the network that hands the concept over: set '
+                             'network_handoffs as well')
+
+    def handoffs(self) -> Optional[handoff_starts.NetworkHandoffs]:
+        """Where the network hands this concept over, or None for the task's own starts."""
+        if not self.network_handoffs:
+            return None
+        return handoff_starts.NetworkHandoffs(self.concept, self.network_handoffs, self.handoff_weights)
+
+    def environment_factory(self, replay: bool = True):
+        """`factory(seed=...)` for the task the run steps; with `replay` False, without failed-start
+        replay (evaluations)."""
+        return functools.partial(training_environment, self.concept, dict(self.task_overrides),
+                                 self.replay_failed_starts if replay else 0.0, handoffs=self.handoffs())
 
     def base_trpo_config(self) -> trpo_config.TRPOConfig:
         """The TRPO config that the run's changes apply to: the paper's, or the checkpoint's it starts from."""
@@ -90,6 +114,9 @@ class ConceptTrainingConfig:
             settings['init_from'] = self.init_from
         if self.replay_failed_starts:
             settings['replay_failed_starts'] = self.replay_failed_starts
+        if self.network_handoffs:
+            settings['network_handoffs'] = self.network_handoffs
+            settings['handoff_weights'] = self.handoff_weights
         return settings
 
 
@@ -121,10 +148,13 @@ class ConceptTrainingResult:
         return runs.result_json(self, left_out=('learner_seconds', 'actor_seconds'))
 
 
-def training_environment(concept: str, overrides: Mapping[str, Any], replay_share: float = 0.0, seed=None):
+def training_environment(concept: str, overrides: Mapping[str, Any], replay_share: float = 0.0, seed=None,
+                         handoffs: Optional[handoff_starts.NetworkHandoffs] = None):
     """The task a rollout worker steps: `concept`'s, replaying failed starts for `replay_share` of its
-    resets when that is positive."""
+    resets when that is positive, and starting where a network hands it over as `handoffs` says."""
     environment = tasks.load(concept, seed=seed, **overrides)
+    if handoffs is not None:
+        handoffs.apply(environment)
     if replay_share:
         environment.task.replay_failed_starts(start_replay.FailedStartReplay(replay_share))
     return environment
@@ -137,8 +167,7 @@ class _ConceptRun:
                  seed: int, command: str):
         self.config, self.seed = config, seed
         self.run = runs.ResumableRun(out_dir, config.settings(seed, trpo), 'trpo.npz')
-        factory = functools.partial(training_environment, config.concept, dict(config.task_overrides),
-                                    config.replay_failed_starts)
+        factory = config.environment_factory()
         self.progress = dict(settings=self.run.settings, updates=[], evaluations=[], wall_seconds=0.0,
                              best_success=-1.0)
         stored = self.run.load()
@@ -160,6 +189,9 @@ class _ConceptRun:
                     raise
                 print(f'fine-tuning from {config.init_from}')
         self.progress['eval_episodes'] = config.eval_episodes
+        if config.network_handoffs:  # The frozen concepts its starts came from, as the run began.
+            self.progress.setdefault('handoff_concept_weights',
+                                     learned.weights_digests(config.handoff_weights or learned.WEIGHTS_DIR))
         self.progress.setdefault('commands', []).append(command)
         self.clock = time.perf_counter()  # Wall time up to here is in progress['wall_seconds'].
 
@@ -171,9 +203,10 @@ class _ConceptRun:
     def evaluate(self) -> float:
         """Evaluates the deterministic policy, checkpoints, and returns its success rate."""
         agent, config, progress = self.agent, self.config, self.progress
+        seed = seeding.derive(self.seed, 'evaluation', agent.num_updates)
         result = evaluation.evaluate_concept(
-            agent.actor(deterministic=True), config.concept, config.eval_episodes,
-            seeding.derive(self.seed, 'evaluation', agent.num_updates), dict(config.task_overrides))
+            agent.actor(deterministic=True), config.concept, config.eval_episodes, seed,
+            environment=config.environment_factory(replay=False)(seed=seed))
         progress['evaluations'].append(dict(updates=agent.num_updates, env_steps=agent.num_steps,
                                             success_rate=result.success_rate,
                                             mean_return=result.mean_return, outcomes=str(result.outcomes)))

@@ -19,6 +19,8 @@ from agents import checkpointing
 
 # The success rate whose first evaluation a run reports (`env_steps_to_95`): the paper's 95%.
 SUCCESS_TARGET = 0.95
+# A selector's training budget in transitions (environment steps): the paper's 22,000.
+SELECTOR_BUDGET = 22_000
 PROGRESS_FILE = 'progress.json'
 RESULT_FILE = 'result.json'
 CURVE_FILE = 'learning_curve.png'

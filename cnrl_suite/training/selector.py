@@ -51,7 +51,7 @@ class SelectorTrainingConfig:
     # The selector trained: the root (`library.ROOT`) or, in the multilevel network, `library.GRASP`.
     selector: str = library.ROOT
     # Training transitions (environment steps of training episodes; the paper's budget is 22,000).
-    max_env_steps: int = 22_000
+    max_env_steps: int = runs.SELECTOR_BUDGET
     # In training, children outside their validity region: chosen and answered with one no-op step
     # ('noop', the paper's variant) or masked out of the choice ('mask').
     invalid_child: str = 'noop'

@@ -37,7 +37,8 @@ def ship_concept(run_dir: str, dest: str, checkpoint: str = 'last', episodes: in
     which training evaluations first reached 95% and 100%, and this evaluation. Returns that provenance.
 
     A fine-tuned run also carries the provenance of the checkpoint it started from (the `.json` beside
-    it), and a run on recorded starts the command that recorded them.
+    it), a run on recorded starts the command that recorded them, and a run on network hand-offs the
+    digests of the frozen concepts that made them.
     """
     progress_path = os.path.join(run_dir, runs.PROGRESS_FILE)
     if not os.path.exists(progress_path):
@@ -75,6 +76,10 @@ def ship_concept(run_dir: str, dest: str, checkpoint: str = 'last', episodes: in
         base_json = os.path.splitext(settings['init_from'])[0] + '.json'
         provenance['init_from'] = settings['init_from']
         provenance['init_from_provenance'] = runs.read_json(base_json) if os.path.exists(base_json) else None
+    if settings.get('network_handoffs'):
+        provenance['network_handoffs'] = dict(share=settings['network_handoffs'],
+                                              weights=settings.get('handoff_weights'),
+                                              concept_weights=progress.get('handoff_concept_weights'))
     if overrides.get('recorded_starts'):
         recorded = recorded_starts.RecordedStarts(overrides['recorded_starts'])
         provenance['recorded_starts_commands'] = recorded.commands

@@ -104,6 +104,16 @@ class ConceptTask(composer.Task):
         self._observe(physics, begin=True)  # The observation updater reads shapes at compile time.
 
     @property
+    def start_state(self) -> StartState:
+        """What draws each episode's start: `start_state(physics, world, poser, random_state)`."""
+        return self._start_state
+
+    def set_start_state(self, start_state: StartState) -> None:
+        """Draws the next episodes' starts with `start_state` instead (e.g. a concept network's
+        hand-offs, made as the episode begins); `start_state` may call the one it replaces."""
+        self._start_state = start_state
+
+    @property
     def start_replay(self) -> Optional[start_replay_module.FailedStartReplay]:
         """The failed-start replay of a training environment, or None: the task's own starts."""
         return self._start_replay

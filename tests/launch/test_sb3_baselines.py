@@ -9,11 +9,12 @@ import pytest
 pytest.importorskip('stable_baselines3')
 pytest.importorskip('sb3_contrib')
 
+from agents import checkpointing  # pylint: disable=wrong-import-position
 from cnrl_suite import library  # pylint: disable=wrong-import-position
 from cnrl_suite import sb3_baselines  # pylint: disable=wrong-import-position
 from launch import baselines  # pylint: disable=wrong-import-position
 
-_OUTPUTS = ('model.zip', 'progress.json', 'evaluations.csv', 'learning_curve.png', 'result.json')
+_OUTPUTS = ('checkpoint.npz', 'model.zip', 'progress.json', 'evaluations.csv', 'learning_curve.png', 'result.json')
 
 
 @pytest.mark.parametrize('agent', ['ppo', 'sac', 'trpo'])
@@ -41,6 +42,30 @@ def test_a_baseline_resumes_from_its_checkpoint_and_refuses_other_settings(tmp_p
     with pytest.raises(SystemExit):
         baselines.main(flags + ['--steps', '512', '--seed', '9'])
     assert 'holds a run with' in capsys.readouterr().err
+
+
+def test_an_off_policy_checkpoint_holds_its_replay_buffer_and_progress_in_one_file(tmp_path):
+    out = tmp_path / 'sac'
+    baselines.main(['--agent', 'sac', '--task', 'orient', '--steps', '200', '--eval-every', '200',
+                    '--eval-episodes', '1', '--out', str(out)])
+    checkpoint = str(out / sb3_baselines.CHECKPOINT_FILE)
+    assert checkpointing.run_state(checkpoint)['env_steps'] == 200
+    environment = sb3_baselines.make_environment(sb3_baselines.BaselineConfig('sac', 'orient', steps=200), 0)
+    model = sb3_baselines._Checkpoint.load(checkpoint, 'sac', environment)  # pylint: disable=protected-access
+    # The step that meets the budget stops the library's collection before it stores that transition.
+    assert model.num_timesteps == 200 and model.replay_buffer.size() == 199
+    assert sorted(p.name for p in out.iterdir() if p.name.endswith('.pkl')) == []  # Nothing beside it.
+
+
+def test_a_folder_it_cannot_resume_is_refused(tmp_path, capsys):
+    flags = ['--agent', 'ppo', '--task', 'orient', '--steps', '64', '--eval-episodes', '1']
+    (tmp_path / 'old').mkdir()
+    (tmp_path / 'old' / 'model.zip').write_bytes(b'')
+    (tmp_path / 'file').write_text('')
+    for out, message in ((tmp_path / 'old', 'without its checkpoint.npz'), (tmp_path / 'file', 'is a file')):
+        with pytest.raises(SystemExit):
+            baselines.main(flags + ['--out', str(out)])
+        assert message in capsys.readouterr().err
 
 
 @pytest.mark.parametrize('agent, variant', [('dqn', 'noop'), ('maskable_ppo', 'mask')])

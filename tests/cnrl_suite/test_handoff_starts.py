@@ -1,0 +1,104 @@
+"""Starts made by a concept network: the network's state at the concept's start, exactly, and nothing else."""
+
+import numpy as np
+import pytest
+
+from cnrl_suite import handoff_starts
+from cnrl_suite import handoffs
+from cnrl_suite import hierarchy
+from cnrl_suite import library
+from cnrl_suite.training import concept as concept_training
+import tasks
+
+_SCRIPTED = dict(concepts='scripted')  # No checkpoints to load: the hand-off mechanics alone.
+
+
+def _network_first_start(concept, seed):
+    """The physics state at `concept`'s first start in the scripted two-level network's episode at `seed`."""
+    loop = hierarchy.HierarchicalLoop(library.build('multilevel', 'scripted'),
+                                      tasks.load('grasp_and_stack', seed=seed), keep_trace=False)
+    recorder = handoffs.ActivationRecorder(loop, concept, loop.network[concept].definition)
+    loop.logger = recorder
+    loop.run_episode()
+    return recorder.physics_states[0]
+
+
+@pytest.mark.parametrize('concept', ['lift', 'stack'])
+def test_a_handoff_is_the_networks_state_where_it_starts_the_concept(concept):
+    starts = handoff_starts.HandoffStarts(handoff_starts.NetworkHandoffs(concept, **_SCRIPTED), None)
+    for seed in (5, 6):  # The second reuses the network's environment.
+        state = starts.draw(np.random.RandomState(seed))
+        expected = _network_first_start(concept, np.random.RandomState(seed).randint(2 ** 31))
+        for got, want in zip(state, expected):
+            np.testing.assert_array_equal(got, want)
+    assert starts.network_steps > 0 and starts.episodes_without_start == 0
+
+
+def test_the_task_begins_from_the_handoff_for_its_share_of_resets():
+    parametric = []
+    handoffs_ = handoff_starts.NetworkHandoffs('lift', share=0.5, **_SCRIPTED)
+    starts = handoff_starts.HandoffStarts(handoffs_, lambda *args: parametric.append(args))
+    environment = tasks.load('lift', seed=0)
+    physics = environment.physics
+    random_state, mirror = np.random.RandomState(0), np.random.RandomState(0)
+    expected_parametric = 0
+    for _ in range(8):
+        before = starts.network_steps
+        starts(physics, None, None, random_state)
+        if mirror.uniform() >= 0.5:
+            expected_parametric += 1
+            assert starts.network_steps == before
+        else:
+            mirror.randint(2 ** 31)
+            assert starts.network_steps > before
+    assert 0 < expected_parametric < 8 and len(parametric) == expected_parametric
+
+
+def test_the_training_task_starts_where_the_network_hands_over():
+    environment = concept_training.training_environment(
+        'stack', {}, 0.0, seed=2, handoffs=handoff_starts.NetworkHandoffs('stack', **_SCRIPTED))
+    timestep = environment.reset()
+    expected = _network_first_start('stack', np.random.RandomState(2).randint(2 ** 31))
+    # The task drew its hand-off from its random state; its first observation is the network's state.
+    np.testing.assert_array_equal(environment.physics.data.qpos, expected[0])
+    definition = environment.task.definition
+    features = definition.features(environment.task.world_state, environment.task.context)
+    for key, value in features.items():
+        np.testing.assert_array_equal(timestep.observation[key], value)
+
+
+def test_a_network_that_never_starts_the_concept_is_a_clear_error(monkeypatch):
+    starts = handoff_starts.HandoffStarts(handoff_starts.NetworkHandoffs('stack', **_SCRIPTED), None)
+    loop = starts._network_loop()  # pylint: disable=protected-access
+    monkeypatch.setattr(loop, 'advance', lambda **kwargs: 'episode_end')
+    monkeypatch.setattr(handoff_starts, 'MAX_TRIES', 3)
+    with pytest.raises(RuntimeError, match="did not start 'stack' in 3 episodes"):
+        starts.draw(np.random.RandomState(0))
+    assert starts.episodes_without_start == 3
+
+
+@pytest.mark.parametrize('fields, message', [
+    (dict(concept='staging_2'), 'concept'),
+    (dict(concept='stack', share=0.0), 'share'),
+    (dict(concept='stack', network='tree'), 'network'),
+    (dict(concept='stack', concepts='borrowed'), 'concepts'),
+])
+def test_bad_handoffs_are_refused(fields, message):
+    with pytest.raises(ValueError, match=message):
+        handoff_starts.NetworkHandoffs(**fields)
+
+
+def test_handoffs_start_only_their_own_concepts_task():
+    with pytest.raises(ValueError, match="hand-offs of 'stack' cannot start the task of 'lift'"):
+        handoff_starts.NetworkHandoffs('stack').apply(tasks.load('lift', seed=0))
+
+
+def test_training_configs_refuse_handoffs_they_cannot_use():
+    with pytest.raises(ValueError, match='network hand-offs start a concept of the network'):
+        concept_training.ConceptTrainingConfig('grasp_and_stack', steps=1, network_handoffs=0.5)
+    with pytest.raises(ValueError, match='set network_handoffs as well'):
+        concept_training.ConceptTrainingConfig('stack', steps=1, handoff_weights='assets/weights')
+    config = concept_training.ConceptTrainingConfig('stack', steps=1, network_handoffs=0.5)
+    assert config.settings(0, config.base_trpo_config())['network_handoffs'] == 0.5
+    assert 'network_handoffs' not in concept_training.ConceptTrainingConfig('stack', steps=1).settings(
+        0, config.base_trpo_config())
