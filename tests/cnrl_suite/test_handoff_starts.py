@@ -98,7 +98,9 @@ def test_training_configs_refuse_handoffs_they_cannot_use():
         concept_training.ConceptTrainingConfig('grasp_and_stack', steps=1, network_handoffs=0.5)
     with pytest.raises(ValueError, match='set network_handoffs as well'):
         concept_training.ConceptTrainingConfig('stack', steps=1, handoff_weights='assets/weights')
-    config = concept_training.ConceptTrainingConfig('stack', steps=1, network_handoffs=0.5)
-    assert config.settings(0, config.base_trpo_config())['network_handoffs'] == 0.5
+    config = concept_training.ConceptTrainingConfig('stack', steps=1, network_handoffs=0.5,
+                                                    handoff_weights='runs/weights')
+    settings = config.settings(0, config.base_trpo_config())  # A resume on other hand-offs is refused.
+    assert (settings['network_handoffs'], settings['handoff_weights']) == (0.5, 'runs/weights')
     assert 'network_handoffs' not in concept_training.ConceptTrainingConfig('stack', steps=1).settings(
         0, config.base_trpo_config())

@@ -8,6 +8,7 @@ import sys
 
 import pytest
 
+from cnrl_suite import learned
 from cnrl_suite.training import in_network
 
 _REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -89,4 +90,5 @@ def test_the_launcher_trains_ships_and_judges_a_step_end_to_end(tmp_path):
     assert step['kept'] == (step['network']['successes'] > state['start']['network']['successes'])
     shipped = json.loads((out / 'candidates' / 'round-0-stack' / 'stack.json').read_text())
     assert shipped['network_handoffs']['weights'] == str(out / 'weights')
+    assert shipped['network_handoffs']['concept_weights'] == learned.weights_digests()  # A copy of the shipped.
     assert shipped['init_from'] == str(out / 'weights' / 'stack.npz')

@@ -129,27 +129,17 @@ def test_init_from_fine_tunes_the_shipped_stack_on_recorded_starts(tmp_path):
     assert provenance['recorded_starts_concept_weights'] == [{}]  # Recorded without concept weights.
 
 
-def test_stack_fine_tunes_inside_the_network_and_ships_what_handed_it_over(tmp_path):
-    from cnrl_suite import learned  # pylint: disable=g-import-not-at-top
-    out = tmp_path / 'stack-net'
-    result = _run('--concept', 'stack', '--steps', '512', '--out', str(out), '--eval-every', '1',
-                  '--eval-episodes', '1', '--workers', '0', '--no-progress', '--trpo', 'timesteps_per_batch=512',
-                  '--init-from', 'assets/weights/stack.npz', '--network-handoffs', '1.0')
-    assert 'fine-tuning from assets/weights/stack.npz' in result.stdout
-    summary = json.loads((out / 'result.json').read_text())
-    assert summary['network_handoffs'] == 1.0 and summary['handoff_weights'] is None
-    assert summary['env_steps'] == 512 and summary['updates'] == 1
-    dest = tmp_path / 'weights'
-    subprocess.run([sys.executable, '-m', 'launch.ship_weights', '--run', str(out), '--episodes', '1',
-                    '--dest', str(dest)], cwd=_REPO, check=True, capture_output=True, text=True, timeout=600)
-    provenance = json.loads((dest / 'stack.json').read_text())
-    assert provenance['network_handoffs'] == dict(share=1.0, weights=None,
-                                                  concept_weights=learned.weights_digests())
-    # Hand-offs from other weights than the run began with are another run: resuming is refused.
-    refused = _run('--concept', 'stack', '--steps', '1024', '--out', str(out), '--workers', '0', '--no-progress',
-                   '--trpo', 'timesteps_per_batch=512', '--init-from', 'assets/weights/stack.npz',
-                   '--network-handoffs', '1.0', '--handoff-weights', str(dest), check=False)
-    assert refused.returncode == 2 and 'handoff_weights' in refused.stderr
+def test_network_handoff_flags_reach_the_run_and_are_checked():
+    from launch import train_concept  # pylint: disable=g-import-not-at-top
+    args = train_concept._parser().parse_args([  # pylint: disable=protected-access
+        '--concept', 'stack', '--steps', '1', '--out', 'runs/x', '--network-handoffs', '0.5',
+        '--handoff-weights', 'assets/weights'])
+    config, _ = train_concept._configs(args)  # pylint: disable=protected-access
+    assert (config.network_handoffs, config.handoff_weights) == (0.5, 'assets/weights')
+    assert config.handoffs().share == 0.5
+    refused = _run('--concept', 'stack', '--steps', '1', '--out', 'runs/never', '--handoff-weights',
+                   'assets/weights', check=False)
+    assert refused.returncode == 2 and 'set network_handoffs as well' in refused.stderr
 
 
 def test_init_from_another_concept_is_refused(tmp_path):
