@@ -5,6 +5,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 _REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
@@ -52,26 +54,27 @@ def test_train_concept_runs_checkpoints_and_resumes(tmp_path):
     assert f'{out}: ' in plotted.stdout and 'over the 1 evaluation from 2,150' in plotted.stdout
 
 
-def test_train_concept_rejects_unknown_concepts(tmp_path):
-    result = _run('--concept', 'pour', '--steps', '10', '--out', str(tmp_path), check=False)
-    assert result.returncode != 0
-    assert "invalid choice: 'pour'" in result.stderr
+def _refusal(capsys, *args) -> str:
+    """What `train_concept` says on refusing `args` before any work (exit status 2), in this process."""
+    from launch import train_concept  # pylint: disable=g-import-not-at-top
+    with pytest.raises(SystemExit) as exit_info:
+        train_concept.main(list(args))
+    assert exit_info.value.code == 2
+    return capsys.readouterr().err
 
 
-def test_train_concept_rejects_unknown_config_fields(tmp_path):
-    result = _run('--concept', 'lift', '--steps', '10', '--out', str(tmp_path), '--set', 'alpha_hh=1',
-                  check=False)
-    assert result.returncode != 0
-    assert "unknown LiftConfig fields ['alpha_hh']" in result.stderr
-    result = _run('--concept', 'lift', '--steps', '10', '--out', str(tmp_path), '--set', 'alpha_h',
-                  check=False)
-    assert result.returncode != 0 and "--set takes KEY=VALUE, got 'alpha_h'" in result.stderr
-    result = _run('--concept', 'lift', '--steps', '10', '--out', str(tmp_path), '--trpo', 'max_kll=0.1',
-                  check=False)
-    assert result.returncode != 0 and "unknown TRPOConfig fields ['max_kll']" in result.stderr
-    result = _run('--concept', 'lift', '--steps', '10', '--out', str(tmp_path), '--replay-failed-starts',
-                  '1.0', check=False)
-    assert result.returncode != 0 and '`replay_failed_starts` must be in [0, 1), got 1.0' in result.stderr
+def test_train_concept_rejects_unknown_concepts(tmp_path, capsys):
+    assert "invalid choice: 'pour'" in _refusal(capsys, '--concept', 'pour', '--steps', '10', '--out', str(tmp_path))
+
+
+def test_train_concept_rejects_unknown_config_fields(tmp_path, capsys):
+    flags = ('--concept', 'lift', '--steps', '10', '--out', str(tmp_path))
+    assert "unknown LiftConfig fields ['alpha_hh']" in _refusal(capsys, *flags, '--set', 'alpha_hh=1')
+    assert "--set takes KEY=VALUE, got 'alpha_h'" in _refusal(capsys, *flags, '--set', 'alpha_h')
+    assert "unknown TRPOConfig fields ['max_kll']" in _refusal(capsys, *flags, '--trpo', 'max_kll=0.1')
+    assert '`replay_failed_starts` must be in [0, 1), got 1.0' in _refusal(
+        capsys, *flags, '--replay-failed-starts', '1.0')
+    assert not os.path.exists(tmp_path / 'progress.json')  # Refused before any work.
 
 
 def test_corrupt_checkpoint_is_a_clear_error(tmp_path):
@@ -129,7 +132,7 @@ def test_init_from_fine_tunes_the_shipped_stack_on_recorded_starts(tmp_path):
     assert provenance['recorded_starts_concept_weights'] == [{}]  # Recorded without concept weights.
 
 
-def test_network_handoff_flags_reach_the_run_and_are_checked():
+def test_network_handoff_flags_reach_the_run_and_are_checked(capsys):
     from launch import train_concept  # pylint: disable=g-import-not-at-top
     args = train_concept._parser().parse_args([  # pylint: disable=protected-access
         '--concept', 'stack', '--steps', '1', '--out', 'runs/x', '--network-handoffs', '0.5',
@@ -137,9 +140,8 @@ def test_network_handoff_flags_reach_the_run_and_are_checked():
     config, _ = train_concept._configs(args)  # pylint: disable=protected-access
     assert (config.network_handoffs, config.handoff_weights) == (0.5, 'assets/weights')
     assert config.handoffs().share == 0.5
-    refused = _run('--concept', 'stack', '--steps', '1', '--out', 'runs/never', '--handoff-weights',
-                   'assets/weights', check=False)
-    assert refused.returncode == 2 and 'set network_handoffs as well' in refused.stderr
+    assert 'set network_handoffs as well' in _refusal(capsys, '--concept', 'stack', '--steps', '1', '--out',
+                                                      'runs/never', '--handoff-weights', 'assets/weights')
 
 
 def test_init_from_another_concept_is_refused(tmp_path):
