@@ -19,8 +19,8 @@ selector is evaluated in the variant it trained in: DQN in the no-op variant, as
 evaluates ours, MaskablePPO with masks, where most choices are forced; the evaluation before training
 says what an untrained policy scores there. A run started again with the same folder and settings
 resumes from there; unlike ours, not bit for bit (the library does not save its environments' and
-samplers' state). The budget counts environment steps for the selectors too,
-as ours does: a decision takes as many steps as its child ran.
+samplers' state). The budget counts environment steps for the selectors too, as ours does: a decision
+takes as many steps as its child ran.
 """
 
 import dataclasses
