@@ -97,8 +97,25 @@ class HandoffStarts:
 
     def _network_loop(self) -> hierarchy.HierarchicalLoop:
         if self._loop is None:
-            handoffs = self.handoffs
-            network = library.build(handoffs.network, handoffs.concepts, weights_dir=handoffs.weights_dir)
-            self._loop = hierarchy.HierarchicalLoop(network, tasks.load('grasp_and_stack', seed=0),
-                                                    keep_trace=False)
+            self._loop = network_loop(self.handoffs)
         return self._loop
+
+
+# The networks built in this process, by what they are made of: see `network_loop`.
+_LOOPS = {}
+
+
+def network_loop(handoffs: NetworkHandoffs) -> hierarchy.HierarchicalLoop:
+    """The loop of `handoffs`' network, built once per process for the same network, concepts and
+    weights (by their digests, so that weights replaced in the same folder build anew).
+
+    A training run's evaluations each load a task with hand-offs; building its network would load
+    the frozen concepts' checkpoints every time. Sharing one loop changes no start: every draw seeds
+    the network's environment and resets it first.
+    """
+    weights_dir = handoffs.weights_dir or learned.WEIGHTS_DIR
+    key = (handoffs.network, handoffs.concepts, weights_dir, tuple(sorted(learned.weights_digests(weights_dir).items())))
+    if key not in _LOOPS:
+        network = library.build(handoffs.network, handoffs.concepts, weights_dir=handoffs.weights_dir)
+        _LOOPS[key] = hierarchy.HierarchicalLoop(network, tasks.load('grasp_and_stack', seed=0), keep_trace=False)
+    return _LOOPS[key]

@@ -103,7 +103,8 @@ def compare(concept_name, network, episodes, seed, task_episodes, overrides=None
     the network's activations ended; returns (the comparison's JSON, the recorder)."""
     recorder, successes = network_starts(concept_name, network, episodes, seed)
     in_network = recorder.activations
-    in_task = task_starts(concept_name, task_episodes, seed, overrides)
+    # The staging concepts are classical: they have no task of their own to compare with.
+    in_task = task_starts(concept_name, task_episodes, seed, overrides) if concept_name in tasks.TASKS else []
     endings = collections.Counter(outcome for _, _, outcome in in_network)
     succeeded = [start for start, _, outcome in in_network if outcome == Outcome.SUCCESS.value]
     failed = [(start, end) for start, end, outcome in in_network if outcome != Outcome.SUCCESS.value]

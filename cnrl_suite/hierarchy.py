@@ -9,6 +9,7 @@ so any dm_env agent can train that selector over frozen children.
 """
 
 import dataclasses
+import time
 from typing import Dict, List, Optional, Tuple
 
 import dm_env
@@ -119,6 +120,9 @@ class HierarchicalLoop:
         self.env_steps = 0  # Every environment transition this loop made, across episodes.
         self.decisions = {s.name: 0 for s in network.selectors}  # Every decision, by selector.
         self.episodes = 0
+        # Seconds in the environment's steps and resets, and in the control concepts' policies, across
+        # episodes: what is left of a run's time is the loop's own Python and the selectors'.
+        self.timing = {'environment_seconds': 0.0, 'concept_seconds': 0.0}
         self._stack: List[Activation] = []
         self._timestep = None
         self.world = None
@@ -130,7 +134,9 @@ class HierarchicalLoop:
     # Episode control.
     def reset(self):
         """Starts an episode: resets the environment and activates the root."""
+        start = time.perf_counter()
         self._timestep = self.environment.reset()
+        self.timing['environment_seconds'] += time.perf_counter() - start
         self._start_time = float(self.environment.physics.data.time)  # Resets settle for a few ms.
         self.world = world_module.world_state_from_observation(self._timestep.observation)
         root = self.network[self.network.root]
@@ -277,11 +283,15 @@ class HierarchicalLoop:
     # Internals.
     def _env_step(self):
         leaf = self._stack[-1]
+        start = time.perf_counter()
         if leaf.outside_region:
             action = np.zeros(self.environment.action_spec().shape)  # The paper's no-op.
         else:
             action = leaf.node.act(self.world, leaf.context)
+        acted = time.perf_counter()
         self._timestep = self.environment.step(action)
+        self.timing['concept_seconds'] += acted - start
+        self.timing['environment_seconds'] += time.perf_counter() - acted
         self.world = world_module.world_state_from_observation(self._timestep.observation)
         self._episode_step += 1
         self.env_steps += 1

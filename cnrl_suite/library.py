@@ -25,6 +25,7 @@ ROOT = 'grasp_and_stack'
 FLAT_CHILDREN = ('staging_1', 'orient', 'lift', 'staging_2', 'stack')
 MULTILEVEL_CHILDREN = ('staging_1', 'grasp', 'staging_2', 'stack')
 GRASP_CHILDREN = ('orient', 'lift')
+STAGING_CONCEPTS = ('staging_1', 'staging_2')  # The classical IK concepts every network has.
 GRASP = grasp_module.GraspConcept.name
 # The selectors of each network, and the `build` keyword that gives each its policy.
 SELECTOR_POLICY_KEYWORDS = {

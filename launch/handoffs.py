@@ -13,6 +13,10 @@ their end. The measures: the arm's joint speed, the hand's tilt from pointing do
 in the pinch frame and its turn about the finger line, and the concept's own errors where its
 definition has them (Orient's and Stack's distance, theta_xy and theta_z).
 
+For `--concept staging_1` or `staging_2`, classical concepts with no task of their own, only the
+network's activations are measured, split by how they ended: e.g. where the prism sits in the hand
+when Staging-2 drops it, against when it carries it.
+
 `--save-starts` also writes the full physics state at every activation's start, which a task replays
 as its starts (Lift's and Stack's `--set "recorded_starts='FILE'"`): the concept then trains on the states the network
 really hands it. `--selector-checkpoint` and `--grasp-checkpoint` run the network with trained
@@ -37,7 +41,7 @@ from tasks.shared import recorded_starts
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--concept', choices=learned.CONTROL_CONCEPTS, required=True)
+    parser.add_argument('--concept', choices=learned.CONTROL_CONCEPTS + library.STAGING_CONCEPTS, required=True)
     common.add_network_arguments(parser, concepts_default='learned')
     parser.add_argument('--episodes', type=common.count, default=300, help='network episodes')
     parser.add_argument('--task-episodes', type=common.count, default=200, help="resets of the concept's task")
@@ -55,11 +59,12 @@ def _print_tables(args, result) -> None:
     print(f'{args.network} network over {args.concepts} concepts: {result["network_successes"]}/'
           f'{args.episodes} episodes succeeded; {result["activations"]} {args.concept} activations ended '
           f'{result["activation_endings"]}')
-    for title, key, count in ((f'{args.concept} task', 'task', 'task_starts'),
-                              ('network, activation succeeded', 'network_succeeded', 'succeeded_starts'),
-                              ('network, activation failed', 'network_failed', 'failed_starts'),
-                              ('network, activation failed, at its end', 'network_failed_at_end',
-                               'failed_starts')):
+    tables = [('network, activation succeeded', 'network_succeeded', 'succeeded_starts'),
+              ('network, activation failed', 'network_failed', 'failed_starts'),
+              ('network, activation failed, at its end', 'network_failed_at_end', 'failed_starts')]
+    if args.concept in tasks.TASKS:
+        tables.insert(0, (f'{args.concept} task', 'task', 'task_starts'))
+    for title, key, count in tables:
         print(f'{title} ({result[count]} starts): percentiles {list(handoffs.PERCENTILES)}')
         for measure, values in result[key].items():
             print(f'  {measure:18s}' + ''.join(f'{v:9.3f}' for v in values))
@@ -81,7 +86,11 @@ def main(argv=None):
     args = parser.parse_args(argv)
     try:
         overrides = common.parse_overrides(args.set)
-        tasks.make_config(args.concept, **overrides)
+        if args.concept in tasks.TASKS:
+            tasks.make_config(args.concept, **overrides)
+        elif overrides:
+            raise ValueError(f'{args.concept} is classical and has no task: --set changes the config of a '
+                             f"concept's task ({', '.join(learned.CONTROL_CONCEPTS)})")
         policies = learned.dqn_selector_policies(common.checkpoints_from_arguments(args), args.network,
                                                  args.concepts, 'mask')
         network = library.build(args.network, args.concepts, **policies)

@@ -95,6 +95,8 @@ def _print_result(result, json_path: str, out: str) -> None:
           f'decisions={result.decisions} eval_env_steps={result.eval_env_steps}')
     print(f'agent share of wall time: {100 * result.agent_share_of_wall_time:.1f}% '
           f'(DQN acting and learning against the hierarchical loop and physics)')
+    print('wall time: ' + ', '.join(f'{name} {100 * share:.1f}%' for name, share in result.time_split.items())
+          + ' (loop: the hierarchical loop\'s own Python)')
     print(f'outputs: {json_path}, {out}/metrics.csv, {out}/learning_curve.png, {result.checkpoint}')
 
 

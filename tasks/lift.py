@@ -68,6 +68,11 @@ class LiftConfig:
     # task, without this, lets it go on.
     tip_limit: Optional[float] = None
     lift_height: float = 0.05  # eps_h = h_max: height of the prism's centre above its rest, in metres.
+    # Choice, off (None) by default: success also needs the prism's centre at most this many metres
+    # beyond the pinch point along the hand's axis (pinch frame z), a grasp deep enough in the hand for
+    # Staging-2's carry; the prisms Staging-2 drops sit 0.7-2 cm out, against 0.3 cm for the median
+    # carried one (docs/experiments.md, "Where the network drops the prism").
+    grasp_depth_max: Optional[float] = None
     cylinder_radius: float = 0.04  # Paper: a tight virtual cylinder about the start; radius a choice.
     hand_distance_max: float = 0.1  # Pinch point to prism centre beyond which the episode ends. Choice.
     # Start: anywhere in Orient's success set, moving, as a learned Orient leaves it (measured: pinch
@@ -101,7 +106,7 @@ class LiftConfig:
         pinch_threshold=configs.POSITIVE, pinch_grip_width=configs.NON_NEGATIVE,
         centring_range=configs.NON_NEGATIVE, touch_weight=configs.UNIT_INTERVAL,
         missed_grasp_pinch=configs.NON_NEGATIVE, hand_below_prism=configs.POSITIVE, tip_limit=configs.DEGREES,
-        lift_height=configs.POSITIVE, cylinder_radius=configs.POSITIVE, hand_distance_max=configs.POSITIVE,
+        lift_height=configs.POSITIVE, grasp_depth_max=configs.POSITIVE, cylinder_radius=configs.POSITIVE, hand_distance_max=configs.POSITIVE,
         start_radius=configs.NON_NEGATIVE, start_yaw_range=configs.between(0.0, np.pi),
         start_tilt=configs.between(0.0, np.pi / 2), start_joint_speed=configs.NON_NEGATIVE,
         start_yaw_edge_share=configs.UNIT_INTERVAL, start_yaw_edge_fraction=configs.UNIT_INTERVAL,
@@ -172,9 +177,16 @@ class LiftConcept(concept.ConceptDefinition):
         offset = abs((world.pinch_pos - world.prism_pos) @ geometry.finger_line(world.pinch_xmat))
         return 1.0 - min(offset / self.config.centring_range, 1.0)
 
+    def grasp_depth(self, world) -> float:
+        """How far the prism's centre sits beyond the pinch point along the hand's axis (pinch frame z,
+        out of the palm), in metres: small for a grasp deep in the hand."""
+        return float((world.prism_pos - world.pinch_pos) @ world.pinch_xmat.reshape(3, 3)[:, 2])
+
     def succeeded(self, world, context):
         del context  # Unused.
-        return self.height(world) > self.config.lift_height
+        depth_max = self.config.grasp_depth_max
+        return self.height(world) > self.config.lift_height and (depth_max is None
+                                                                 or self.grasp_depth(world) <= depth_max)
 
     def failure(self, world, context):
         tip_limit = self.config.tip_limit

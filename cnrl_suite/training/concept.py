@@ -76,9 +76,10 @@ class ConceptTrainingConfig:
         configs.check_fields(self)
         ray_runtime.check_backend(self.backend)
         tasks.make_config(self.concept, **self.task_overrides)  # Raises for unknown or bad fields.
-        if self.network_handoffs and self.concept not in learned.CONTROL_CONCEPTS:
-            raise ValueError(f'network hand-offs start a concept of the network ({learned.CONTROL_CONCEPTS}), '
-                             f'not {self.concept!r}')
+        try:
+            self.handoffs()  # Checks the hand-offs' own fields: which concepts a network hands over.
+        except ValueError as e:
+            raise ValueError(f'network hand-offs start a concept of the network: {e}') from None
         if self.handoff_weights is not None and not self.network_handoffs:
             raise ValueError('handoff_weights names the network that hands the concept over: set '
                              'network_handoffs as well')

@@ -128,12 +128,17 @@ class SelectorTrainingResult:
     final_task_success_rate: Optional[float]
     agent_share_of_wall_time: float
     wall_seconds: float
+    time_split: Dict[str, float]  # Shares of the wall time (`_SelectorRun.time_split`).
     dqn_config: Dict[str, Any]
     evaluations: List[Dict[str, Any]]
     checkpoint: str
 
     def to_dict(self) -> Dict[str, Any]:
         return runs.result_json(self)
+
+
+# Where a selector run's time goes, as `time_split` names it: the progress key of its seconds.
+_TIME_SPLIT = {'environment': 'environment_seconds', 'concepts': 'concept_seconds', 'dqn': 'agent_seconds'}
 
 
 class _SelectorRun:
@@ -187,6 +192,7 @@ class _SelectorRun:
             success_rate=rate, task_success_rate=result.success_rate, mean_return=result.mean_return,
             epsilon=self.agent.epsilon(), eval_seconds=time.perf_counter() - start))
         progress['environment'] = runs.arrays_to_json(self.loop.environment.episode_start_state())
+        self._count_interval()  # The training since the last checkpoint and this evaluation, saved with it.
         self.run.save(self.agent, progress, {'metrics.csv': progress['evaluations']})
         return rate
 
@@ -198,7 +204,7 @@ class _SelectorRun:
         bar = progress_bars.bar(total=config.max_env_steps,
                                 initial=min(progress['env_steps'], config.max_env_steps), unit='step',
                                 desc=f'{config.network} {config.selector} selector', disable=not progress_bar)
-        start, agent_before = time.perf_counter(), sum(agent.timing.values())
+        self._start_interval()
         reached = any(e['success_rate'] >= runs.SUCCESS_TARGET for e in progress['evaluations'])
         while progress['env_steps'] < config.max_env_steps and not (config.stop_at_target and reached):
             loop.run_episode()
@@ -207,17 +213,40 @@ class _SelectorRun:
             progress['env_steps'] = self.loop.env_steps
             progress['decisions'] = self.loop.decisions[config.selector]
             if progress['episodes'] % config.eval_every == 0:
-                progress['agent_seconds'] += sum(agent.timing.values()) - agent_before
-                progress['wall_seconds'] += time.perf_counter() - start
-                start, agent_before = time.perf_counter(), sum(agent.timing.values())
-                rate = self.evaluate()  # Its time counts in the next interval's wall time.
+                rate = self.evaluate()
                 reached = reached or rate >= runs.SUCCESS_TARGET
                 bar.set_postfix(success=f'{rate:.2f}', eps=f'{agent.epsilon():.2f}')
         bar.close()
-        progress['agent_seconds'] += sum(agent.timing.values()) - agent_before
-        progress['wall_seconds'] += time.perf_counter() - start
         if not progress['evaluations'] or progress['evaluations'][-1]['episodes'] != progress['episodes']:
             self.evaluate()
+        else:
+            self._count_interval()
+
+    def _clocks(self) -> dict:
+        """Seconds so far, by where they went: `_TIME_SPLIT`'s keys and the wall."""
+        return dict(wall_seconds=time.perf_counter(), agent_seconds=sum(self.agent.timing.values()),
+                    **self.loop.timing)
+
+    def _start_interval(self) -> None:
+        self._interval_start = self._clocks()
+
+    def _count_interval(self) -> None:
+        """Adds the time since the interval began to the progress, and begins the next."""
+        now = self._clocks()
+        for key, value in now.items():
+            self.progress[key] = self.progress.get(key, 0.0) + value - self._interval_start[key]
+        self._interval_start = now
+
+    def time_split(self) -> Dict[str, float]:
+        """The run's wall time by where it went, as shares: the environment's steps and resets, the
+        control concepts' policies, DQN (acting, observing, learning), the evaluations, and the rest:
+        the hierarchical loop's own Python and the selectors' environment around it."""
+        progress = self.progress
+        wall = max(progress['wall_seconds'], 1e-9)
+        split = {name: progress.get(key, 0.0) / wall for name, key in _TIME_SPLIT.items()}
+        split['evaluation'] = sum(e.get('eval_seconds', 0.0) for e in progress['evaluations']) / wall
+        split['loop'] = 1.0 - sum(split.values())
+        return split
 
     def result(self, dqn: dqn_config.DQNConfig) -> SelectorTrainingResult:
         progress, config = self.progress, self.config
@@ -232,7 +261,7 @@ class _SelectorRun:
             eval_env_steps=progress['eval_env_steps'], final_success_rate=evaluations[-1]['success_rate'],
             final_task_success_rate=evaluations[-1].get('task_success_rate'),
             agent_share_of_wall_time=progress['agent_seconds'] / max(progress['wall_seconds'], 1e-9),
-            wall_seconds=progress['wall_seconds'], dqn_config=dataclasses.asdict(dqn),
+            wall_seconds=progress['wall_seconds'], time_split=self.time_split(), dqn_config=dataclasses.asdict(dqn),
             evaluations=evaluations, checkpoint=self.run.checkpoint)
 
 

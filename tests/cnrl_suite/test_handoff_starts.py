@@ -1,11 +1,14 @@
 """Starts made by a concept network: the network's state at the concept's start, exactly, and nothing else."""
 
+import shutil
+
 import numpy as np
 import pytest
 
 from cnrl_suite import handoff_starts
 from cnrl_suite import handoffs
 from cnrl_suite import hierarchy
+from cnrl_suite import learned
 from cnrl_suite import library
 from cnrl_suite.training import concept as concept_training
 import tasks
@@ -104,3 +107,14 @@ def test_training_configs_refuse_handoffs_they_cannot_use():
     assert (settings['network_handoffs'], settings['handoff_weights']) == (0.5, 'runs/weights')
     assert 'network_handoffs' not in concept_training.ConceptTrainingConfig('stack', steps=1).settings(
         0, config.base_trpo_config())
+
+
+def test_starts_of_the_same_network_share_one_loop_until_its_weights_change(tmp_path):
+    weights = tmp_path / 'weights'
+    shutil.copytree(learned.WEIGHTS_DIR, weights)
+    handoffs = handoff_starts.NetworkHandoffs('stack', weights_dir=str(weights), concepts='scripted')
+    first = handoff_starts.HandoffStarts(handoffs, None)._network_loop()  # pylint: disable=protected-access
+    again = handoff_starts.HandoffStarts(handoffs, None)._network_loop()  # pylint: disable=protected-access
+    assert again is first  # An evaluation's task loads no checkpoints again.
+    shutil.copy(weights / 'stack.npz', weights / 'orient.npz')  # Other weights under the same folder name.
+    assert handoff_starts.network_loop(handoffs) is not first

@@ -50,6 +50,15 @@ def test_counts_transitions_and_decisions_separately():
     assert loop.episodes == 2
 
 
+def test_times_the_environment_and_the_concepts_apart(monkeypatch):
+    loop = _loop()
+    ticks = iter(range(10 ** 6))  # A clock that moves one second a reading: each timed span is exact.
+    monkeypatch.setattr(hierarchy, 'time', types.SimpleNamespace(perf_counter=lambda: float(next(ticks))))
+    summary = loop.run_episode()
+    # One reset and each step's environment call, one second each; each step's policy one second.
+    assert loop.timing == {'environment_seconds': summary.env_steps + 1.0, 'concept_seconds': float(summary.env_steps)}
+
+
 def test_masking_excludes_children_outside_their_region():
     loop = _loop()
     loop.reset()

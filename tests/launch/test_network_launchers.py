@@ -115,6 +115,19 @@ def test_handoffs_compares_network_and_task_starts(tmp_path):
     assert set(summary['task']) == set(summary['network_succeeded'] or summary['network_failed'])
 
 
+def test_handoffs_of_a_classical_concept_split_its_activations_by_how_they_ended(tmp_path):
+    out = tmp_path / 'staging_2.json'
+    result = _run('launch.handoffs', '--concept', 'staging_2', '--concepts', 'scripted', '--episodes', '2',
+                  '--seed', '0', '--json', str(out))
+    summary = json.loads(out.read_text())
+    assert summary['task_starts'] == 0 and 'staging_2 task' not in result.stdout  # It has no task.
+    assert summary['activations'] == summary['succeeded_starts'] + summary['failed_starts'] > 0
+    assert 'prism_in_pinch_z' in summary['network_succeeded']
+    refused = subprocess.run(_command('launch.handoffs', '--concept', 'staging_2', '--set', 'step_limit=9'),
+                             cwd=_REPO, capture_output=True, text=True, timeout=600)
+    assert refused.returncode != 0 and 'staging_2 is classical and has no task' in refused.stderr
+
+
 def test_handoffs_names_what_is_not_a_control_concept():
     from cnrl_suite import handoffs  # pylint: disable=g-import-not-at-top
     with pytest.raises(ValueError, match="'grasp' is not a control concept of the network"):
@@ -147,6 +160,9 @@ def test_train_selector_runs_and_resumes(tmp_path):
                 'eval_env_steps', 'agent_share_of_wall_time'):
         assert key in first
     assert first['env_steps'] >= 400
+    split = first['time_split']  # Where the wall time went, as shares that add up to it.
+    assert set(split) == {'environment', 'concepts', 'dqn', 'evaluation', 'loop'}
+    assert all(0 < share < 1 for share in split.values()) and sum(split.values()) == pytest.approx(1.0)
     # Trained and evaluated the paper's way, without masks; a choice outside a region is penalized.
     assert (first['invalid_child'], first['eval_invalid_child']) == ('noop', 'noop')
     assert first['invalid_choice_penalty'] == 0.1 and first['regions'] == 'deployment'

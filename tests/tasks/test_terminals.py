@@ -116,6 +116,18 @@ def test_lift_success():
     assert timestep.reward == pytest.approx(env.task.definition.config.bonus)
 
 
+def test_lift_success_can_need_a_grasp_deep_in_the_hand():
+    definition = lift.LiftConcept(lift.LiftConfig(grasp_depth_max=0.01))
+    down = np.array([[1., 0., 0.], [0., -1., 0.], [0., 0., -1.]])  # Pinch z points down.
+    lifted = dict(pinch_pos=[0., 0., 0.2], pinch_xmat=down.reshape(-1))
+    deep = helpers.synthetic_world(prism_pos=[0., 0., 0.195], **lifted)  # 5 mm out of the hand.
+    shallow = helpers.synthetic_world(prism_pos=[0., 0., 0.185], **lifted)  # 15 mm out.
+    assert definition.grasp_depth(deep) == pytest.approx(0.005)
+    assert definition.grasp_depth(shallow) == pytest.approx(0.015)
+    assert definition.succeeded(deep, {}) and not definition.succeeded(shallow, {})
+    assert lift.LiftConcept().succeeded(shallow, {})  # Off by default: the paper's height alone.
+
+
 def test_lift_prism_left_cylinder():
     env = tasks.load('lift', seed=0)
     env.reset()
