@@ -74,6 +74,18 @@ class _HookProxy:
         return getattr(self._hooks, name)
 
 
+def _count_calls(owner, name: str) -> list:
+    """Counts the calls of `owner.name` from now on, in the returned one-element list."""
+    method, count = getattr(owner, name), [0]
+
+    def counted(*args, **kwargs):
+        count[0] += 1
+        return method(*args, **kwargs)
+
+    setattr(owner, name, counted)
+    return count
+
+
 def _shipped_policy(name: str, weights_dir: str):
     """The shipped deterministic policy of control concept `name`, or None where none ships."""
     path = os.path.join(weights_dir, f'{name}.npz')
@@ -89,7 +101,8 @@ def profile_task(name: str, steps: int = 3000, seed: int = 0,
     the steps), with random actions.
 
     Returns {'us_per_step': {part: us}, 'share': {part: share of the step}, 'total_us': us,
-    'policy_us': us or None, 'resets': count, 'steps': steps}.
+    'policy_us': us or None, 'resets': count, 'ik_solves_per_reset': the start poses' IK solves (a
+    start whose IK misses is drawn again), 'steps': steps}.
     """
     if name not in tasks.TASKS:
         raise ValueError(f'unknown task {name!r}; valid tasks are {", ".join(tasks.TASKS)}')
@@ -120,6 +133,7 @@ def profile_task(name: str, steps: int = 3000, seed: int = 0,
             timers.wrap(updater, method, 'observation dict')
         if policy is not None:
             timers.wrap(policy, '__call__', POLICY)
+        solves = _count_calls(task.poser, 'solve_with_error')
         spec = env.action_spec()
         actions = random_state.uniform(spec.minimum, spec.maximum, size=(steps,) + spec.shape)
         if policy is not None:
@@ -138,7 +152,7 @@ def profile_task(name: str, steps: int = 3000, seed: int = 0,
     total = sum(us.values())
     return dict(us_per_step=us, share={part: value / total for part, value in us.items()}, total_us=total,
                 policy_us=1e6 * timers.seconds[POLICY] / steps if policy is not None else None,
-                resets=resets, steps=steps)
+                resets=resets, ik_solves_per_reset=solves[0] / max(resets, 1), steps=steps)
 
 
 def python_share(profile: Dict[str, object]) -> float:
@@ -158,4 +172,6 @@ def format_profiles(profiles: Dict[str, Dict[str, object]]) -> str:
     policy = ['-' if p['policy_us'] is None else f'{p["policy_us"]:.1f}' for p in profiles.values()]
     lines.append(f'{"shipped policy":>20} ' + ' '.join(f'{c:>22}' for c in policy))
     lines.append(f'{"resets":>20} ' + ' '.join(f'{p["resets"]:>22}' for p in profiles.values()))
+    lines.append(f'{"IK solves a reset":>20} ' + ' '.join(f'{p["ik_solves_per_reset"]:>22.2f}'
+                                                        for p in profiles.values()))
     return '\n'.join(lines)

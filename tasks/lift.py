@@ -70,8 +70,8 @@ class LiftConfig:
     lift_height: float = 0.05  # eps_h = h_max: height of the prism's centre above its rest, in metres.
     # Choice, off (None) by default: success also needs the prism's centre at most this many metres
     # beyond the pinch point along the hand's axis (pinch frame z), a grasp deep enough in the hand for
-    # Staging-2's carry; the prisms Staging-2 drops sit 0.7-2 cm out, against 0.3 cm for the median
-    # carried one (docs/experiments.md, "Where the network drops the prism").
+    # Staging-2's carry, and r_h pays only in such a grasp; the prisms Staging-2 drops sit 0.7-2 cm
+    # out, against 0.3 cm for the median carried one (docs/experiments.md, "Version 0.9").
     grasp_depth_max: Optional[float] = None
     cylinder_radius: float = 0.04  # Paper: a tight virtual cylinder about the start; radius a choice.
     hand_distance_max: float = 0.1  # Pinch point to prism centre beyond which the episode ends. Choice.
@@ -223,15 +223,16 @@ class LiftConcept(concept.ConceptDefinition):
         return ()
 
     def reward(self, world, context, t):
-        del context  # Unused.
         c = self.config
         decay = concept.step_decay(t, c.step_limit)
-        h = self.height(world)
-        if h > c.lift_height:
+        if self.succeeded(world, context):
             return decay * c.bonus
         p = self.pinch(world)
         if self.pinched(world, p):
+            h = self.height(world)
             r_h = (min(max(h, 0.0), c.lift_height) / c.lift_height) ** c.alpha_h
+            if c.grasp_depth_max is not None and self.grasp_depth(world) > c.grasp_depth_max:
+                r_h = 0.0  # Height pays only in a grasp that can succeed: a shallow one must be redone.
             return decay * (c.w_p + c.w_h * r_h)
         span = c.p_max - c.pinch_grip_width
         r_p = 1.0 - (min(abs(p - c.pinch_grip_width), span) / span) ** c.alpha_p

@@ -79,9 +79,10 @@ def test_profile_parts_add_up_to_the_step_and_time_the_shipped_policy():
             assert profile['us_per_step'][part] > 0, part
         assert 0 < step_profile.python_share(profile) < 1
         assert profile['resets'] >= 1 and profile['steps'] == 150
+        assert profile['ik_solves_per_reset'] >= 1.0  # Every start poses the arm by IK, once or more.
     assert orient['policy_us'] > 0 and full['policy_us'] is None  # No single policy acts in the full task.
     table = step_profile.format_profiles({'orient': orient, 'grasp_and_stack': full})
-    assert 'world snapshot' in table and 'shipped policy' in table
+    assert 'world snapshot' in table and 'shipped policy' in table and 'IK solves a reset' in table
 
 
 def test_profile_refuses_bad_arguments():

@@ -126,6 +126,14 @@ def test_lift_success_can_need_a_grasp_deep_in_the_hand():
     assert definition.grasp_depth(shallow) == pytest.approx(0.015)
     assert definition.succeeded(deep, {}) and not definition.succeeded(shallow, {})
     assert lift.LiftConcept().succeeded(shallow, {})  # Off by default: the paper's height alone.
+    # The bonus only at success; lifted in a shallow grasp, the pinch pays but the height does not.
+    pinched = dict(contacts=[0., 0., 1., 0., 1., 1.], thumb_tip_pos=[0.02, 0., 0.2], finger_3_tip_pos=[-0.02, 0., 0.2])
+    deep = deep._replace(**{k: np.asarray(v) for k, v in pinched.items()})
+    shallow = shallow._replace(**{k: np.asarray(v) for k, v in pinched.items()})
+    config = definition.config
+    assert definition.reward(deep, {}, 0) == config.bonus
+    assert definition.reward(shallow, {}, 0) == pytest.approx(config.w_p)
+    assert lift.LiftConcept().reward(shallow, {}, 0) == lift.LiftConfig().bonus
 
 
 def test_lift_prism_left_cylinder():
