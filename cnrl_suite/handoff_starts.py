@@ -114,7 +114,8 @@ def network_loop(handoffs: NetworkHandoffs) -> hierarchy.HierarchicalLoop:
     the network's environment and resets it first.
     """
     weights_dir = handoffs.weights_dir or learned.WEIGHTS_DIR
-    key = (handoffs.network, handoffs.concepts, weights_dir, tuple(sorted(learned.weights_digests(weights_dir).items())))
+    digests = tuple(sorted(learned.weights_digests(weights_dir).items()))
+    key = (handoffs.network, handoffs.concepts, weights_dir, digests)
     if key not in _LOOPS:
         network = library.build(handoffs.network, handoffs.concepts, weights_dir=handoffs.weights_dir)
         _LOOPS[key] = hierarchy.HierarchicalLoop(network, tasks.load('grasp_and_stack', seed=0), keep_trace=False)

@@ -25,13 +25,14 @@ import tasks
 PARTS = ('physics', 'composer hooks', 'action', 'world snapshot', 'features', 'terminals', 'reward',
          'observation dict', 'step (rest)', 'reset')
 POLICY = 'policy'
+IK = 'ik solve'
 
 
 class _ExclusiveTimers:
     """Timers around methods that count each call's time less the time of timed calls inside it.
 
-    Inside a call whose label is opaque (the reset), nested timed calls are not timed apart: all its
-    time is its own.
+    Inside a call whose label is opaque (the reset), nested timed calls are counted but not timed apart:
+    all its time is its own.
     """
 
     def __init__(self, opaque=(), clock=time.perf_counter):
@@ -47,6 +48,7 @@ class _ExclusiveTimers:
 
         def timed(*args, **kwargs):
             if self._stack and self._stack[-1][0] in self._opaque:
+                self.calls[label] += 1
                 return method(*args, **kwargs)
             self._stack.append([label, 0.0])
             start = self._clock()
@@ -72,18 +74,6 @@ class _HookProxy:
 
     def __getattr__(self, name):
         return getattr(self._hooks, name)
-
-
-def _count_calls(owner, name: str) -> list:
-    """Counts the calls of `owner.name` from now on, in the returned one-element list."""
-    method, count = getattr(owner, name), [0]
-
-    def counted(*args, **kwargs):
-        count[0] += 1
-        return method(*args, **kwargs)
-
-    setattr(owner, name, counted)
-    return count
 
 
 def _shipped_policy(name: str, weights_dir: str):
@@ -133,7 +123,7 @@ def profile_task(name: str, steps: int = 3000, seed: int = 0,
             timers.wrap(updater, method, 'observation dict')
         if policy is not None:
             timers.wrap(policy, '__call__', POLICY)
-        solves = _count_calls(task.poser, 'solve_with_error')
+        timers.wrap(task.poser, 'solve_with_error', IK)  # Inside the reset: counted, its time the reset's.
         spec = env.action_spec()
         actions = random_state.uniform(spec.minimum, spec.maximum, size=(steps,) + spec.shape)
         if policy is not None:
@@ -152,7 +142,7 @@ def profile_task(name: str, steps: int = 3000, seed: int = 0,
     total = sum(us.values())
     return dict(us_per_step=us, share={part: value / total for part, value in us.items()}, total_us=total,
                 policy_us=1e6 * timers.seconds[POLICY] / steps if policy is not None else None,
-                resets=resets, ik_solves_per_reset=solves[0] / max(resets, 1), steps=steps)
+                resets=resets, ik_solves_per_reset=timers.calls[IK] / max(resets, 1), steps=steps)
 
 
 def python_share(profile: Dict[str, object]) -> float:

@@ -56,7 +56,8 @@ def test_times_the_environment_and_the_concepts_apart(monkeypatch):
     monkeypatch.setattr(hierarchy, 'time', types.SimpleNamespace(perf_counter=lambda: float(next(ticks))))
     summary = loop.run_episode()
     # One reset and each step's environment call, one second each; each step's policy one second.
-    assert loop.timing == {'environment_seconds': summary.env_steps + 1.0, 'concept_seconds': float(summary.env_steps)}
+    assert loop.timing == {'environment_seconds': summary.env_steps + 1.0,
+                           'concept_seconds': float(summary.env_steps)}
 
 
 def test_masking_excludes_children_outside_their_region():

@@ -46,9 +46,9 @@ def test_nested_calls_count_their_time_once_in_themselves():
     work.inner()
     assert dict(timers.seconds) == {'outer': 3.0, 'inner': 20.0}
     assert dict(timers.calls) == {'outer': 1, 'inner': 2}
-    work.reset()  # Opaque: the inner call inside it is the reset's time.
+    work.reset()  # Opaque: the inner call inside it is the reset's time, though counted.
     assert timers.seconds['reset'] == 15.0 and timers.seconds['inner'] == 20.0
-    assert timers.calls['inner'] == 2
+    assert timers.calls['inner'] == 3
 
 
 def test_a_timed_call_that_raises_still_counts():
