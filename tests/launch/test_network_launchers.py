@@ -9,6 +9,7 @@ import time
 
 import pytest
 
+from agents import checkpointing
 from cnrl_suite import evaluation
 from cnrl_suite import hierarchy
 from cnrl_suite import library
@@ -197,8 +198,11 @@ def test_train_selector_resumes_after_a_kill(tmp_path):
     finally:
         process.send_signal(signal.SIGKILL)
         process.wait()
-    killed_at = json.loads((out / 'progress.json').read_text())['episodes']
-    assert killed_at >= 2
+    # The checkpoint holds the run's progress; progress.json, its copy, is written after it, so a kill
+    # between the two writes leaves the copy one evaluation (here one episode) behind.
+    killed_at = checkpointing.run_state(str(out / 'dqn.npz'))['episodes']
+    copied = json.loads((out / 'progress.json').read_text())['episodes']
+    assert killed_at >= 2 and copied in (killed_at - 1, killed_at)
     args[args.index('100000')] = '1'
     resumed = subprocess.run(args, cwd=_REPO, check=True, capture_output=True, text=True, timeout=600)
     assert f'resuming from {out / "dqn.npz"}: {killed_at} episodes' in resumed.stdout
