@@ -21,7 +21,7 @@ import numpy as np
 import tasks
 
 
-def _random_action_loop(env, num_steps, random_state, record=False):
+def random_action_loop(env, num_steps, random_state, record=False):
     """Times `num_steps` random-action steps, resets included.
 
     Returns (steps/s, resets, seconds in reset, trajectory), where the trajectory, when `record`, lists
@@ -71,14 +71,14 @@ def _load_dm_control_stack():
 def _measure_round(envs, samples, reference, reference_rates, steps, random_state) -> None:
     """One round: each task's environment and its raw ceiling, then the dm_control reference."""
     for name, env in envs.items():
-        rate, resets, reset_seconds, trajectory = _random_action_loop(env, steps, random_state,
+        rate, resets, reset_seconds, trajectory = random_action_loop(env, steps, random_state,
                                                                       record=True)
         samples[name]['env'].append(rate)
         samples[name]['raw'].append(_raw_ceiling(env, trajectory))
         samples[name]['reset_ms'].append(1e3 * reset_seconds / resets)
         samples[name]['episode_steps'].append(steps / resets)
     if reference is not None:
-        reference_rates.append(_random_action_loop(reference, steps // 3, random_state)[0])
+        reference_rates.append(random_action_loop(reference, steps // 3, random_state)[0])
 
 
 def benchmark_tasks(names=tasks.TASKS, steps: int = 3000, rounds: int = 3,

@@ -9,10 +9,13 @@ worker its parameters and taking back its segment, and `learn(B)` one policy and
 is measured here on the real task and learner. `simulate` then runs the real TRPO agent with stand-in
 workers: threads that sleep for their share of steps at the measured step time and return slices of a
 recorded batch, the driver paying the measured `call` for each, so that 16, 64 or 256 workers can be
-tried on two cores. `backend_throughput` compares Ray actors with local processes on the real task.
+tried on two cores. `backend_throughput` compares Ray actors with local processes on the real task,
+and both with the task's own rate: uniformly random actions stepped in as many processes, resets
+included, which is what collection would cost with a free policy and a free learner.
 """
 
 import functools
+import multiprocessing
 import pickle
 import statistics
 import time
@@ -25,6 +28,7 @@ from agents import ray_runtime
 from agents.trpo import agent as trpo_agent
 from agents.trpo import config as trpo_config
 from agents.trpo import workers as workers_lib
+from cnrl_suite import benchmark
 from cnrl_suite.training import concept as concept_training
 
 
@@ -50,24 +54,52 @@ def _timed_updates(agent, updates: int) -> Dict[str, float]:
                 / updates)
 
 
+def _random_steps_seconds(concept: str, steps: int, seed: int) -> float:
+    """Seconds for `steps` uniformly random actions in `concept`'s training task, resets included (the
+    environment built and reset once before the clock starts)."""
+    environment = _factory(concept)(seed=seed)
+    try:
+        environment.reset()
+        rate, _, _, _ = benchmark.random_action_loop(environment, steps, np.random.RandomState(seed))
+        return steps / rate
+    finally:
+        environment.close()
+
+
+def random_action_rate(pool: futures.Executor, concept: str, workers: int, steps: int) -> float:
+    """Environment steps/s of `workers` processes of `pool` each stepping `steps` random actions at
+    once: the total over the slowest one's seconds."""
+    seconds = list(pool.map(_random_steps_seconds, [concept] * workers, [steps] * workers, range(workers)))
+    return workers * steps / max(seconds)
+
+
 def backend_throughput(concept: str = 'lift', workers: int = 2, updates: int = 10, rounds: int = 3,
                        ray_address=None, batch: int = 1024) -> dict:
     """TRPO samples/s with `workers` Ray actors against as many local processes, in alternating rounds
-    of `updates` updates of `batch` steps each on `concept`'s task (same seed: the same batches); the
-    medians, their ratio and each round's ratio."""
+    of `updates` updates of `batch` steps each on `concept`'s task (same seed: the same batches), and
+    the task's random-action steps/s in as many processes (`updates * batch` steps in all) in each round
+    beside them; the medians, their ratios and each round's ratios."""
     ray_runtime.connect(ray_address)
     measured = {'local': [], 'ray': []}
-    for _ in range(rounds):
-        for backend in ('local', 'ray'):
-            with trpo_agent.TRPO(_factory(concept), trpo_config.TRPOConfig(timesteps_per_batch=batch), seed=0,
-                                 num_workers=workers, backend=backend) as agent:
-                measured[backend].append(_timed_updates(agent, updates))
+    random_rates = []
+    with futures.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context('spawn')) as pool:
+        for _ in range(rounds):
+            for backend in ('local', 'ray'):
+                with trpo_agent.TRPO(_factory(concept), trpo_config.TRPOConfig(timesteps_per_batch=batch), seed=0,
+                                     num_workers=workers, backend=backend) as agent:
+                    measured[backend].append(_timed_updates(agent, updates))
+            random_rates.append(random_action_rate(pool, concept, workers, max(1, updates * batch // workers)))
     median = {b: {k: statistics.median(r[k] for r in rs) for k in rs[0]} for b, rs in measured.items()}
+    random_rate = statistics.median(random_rates)
     return dict(concept=concept, workers=workers, batch=batch, updates=updates, rounds=rounds,
                 rounds_measured=measured, median=median,
                 ray_to_local=median['ray']['samples_per_second'] / median['local']['samples_per_second'],
                 round_ratios=[r['samples_per_second'] / l['samples_per_second']
-                              for r, l in zip(measured['ray'], measured['local'])])
+                              for r, l in zip(measured['ray'], measured['local'])],
+                random_action_rates=random_rates, random_action_rate=random_rate,
+                local_to_random=median['local']['samples_per_second'] / random_rate,
+                local_to_random_rounds=[l['samples_per_second'] / r
+                                        for l, r in zip(measured['local'], random_rates)])
 
 
 _PER_STEP = ('observations', 'actions', 'rewards', 'discounts', 'next_observations', 'ends', 'truncations',
@@ -234,6 +266,9 @@ def format_backends(result: dict) -> str:
                      f'of wall time, transfer {1000 * m["transfer_seconds_per_update"]:5.1f} ms per update')
     lines.append(f'  ray / local: {result["ray_to_local"]:.3f} (each round: '
                  + ', '.join(f'{r:.2f}' for r in result['round_ratios']) + ')')
+    lines.append(f'  random actions in {result["workers"]} processes {result["random_action_rate"]:7.0f} steps/s; '
+                 f'local TRPO / random: {result["local_to_random"]:.3f} (each round: '
+                 + ', '.join(f'{r:.2f}' for r in result['local_to_random_rounds']) + ')')
     return '\n'.join(lines)
 
 

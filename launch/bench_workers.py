@@ -4,7 +4,9 @@
       [--simulate 1,2,4,8,16,32,64,128,256] [--json runs/bench_workers.json]
 
 First TRPO samples/s with `--workers` Ray actors against as many local processes, in alternating
-rounds of `--updates` updates at the paper's batch of 1024 (same seed, so the same batches). Then the
+rounds of `--updates` updates at the paper's batch of 1024 (same seed, so the same batches), and in
+each round the task's own rate beside them: uniformly random actions in as many processes, resets
+included, with local TRPO's samples/s as a share of it. Then the
 parts of an update (`cnrl_suite.worker_scaling`): the step time on one worker, the learner's update time
 at batches of 256 to 16384, the bytes sent and returned, and Ray's cost per actor call; and the real
 TRPO agent on stand-in workers (threads that sleep for their share at the measured step time and return

@@ -1,5 +1,7 @@
 """The throughput model of rollout workers, the stand-in workers it is simulated with, and the benchmark."""
 
+from concurrent import futures
+
 import numpy as np
 import pytest
 
@@ -49,5 +51,25 @@ def test_the_worker_benchmark_runs_end_to_end(ray_local, capsys):
                                   '--rounds', '1', '--simulate', '1,2', '--batches', '256'])
     printed = capsys.readouterr().out
     assert 'ray / local:' in printed and '| 256 | 2 |' in printed and 'throughput peaks at' in printed
-    assert figures['backends']['ray_to_local'] > 0 and len(figures['simulation']) == 2
+    assert 'local TRPO / random:' in printed
+    backends = figures['backends']
+    assert backends['ray_to_local'] > 0 and len(figures['simulation']) == 2
+    assert len(backends['random_action_rates']) == 1 and backends['random_action_rate'] > 0
+    assert backends['local_to_random'] == pytest.approx(
+        backends['median']['local']['samples_per_second'] / backends['random_action_rate'])
     assert set(figures['parts']['learner_seconds']) == {256}
+
+
+def test_the_random_action_rate_is_the_total_over_the_slowest_worker(monkeypatch):
+    calls = []
+
+    def seconds(concept, steps, seed):
+        calls.append((concept, steps, seed))
+        return 2.0 + 2.0 * seed  # Worker 0 takes 2 s, worker 1 takes 4 s.
+
+    monkeypatch.setattr(worker_scaling, '_random_steps_seconds', seconds)
+    with futures.ThreadPoolExecutor(2) as pool:
+        rate = worker_scaling.random_action_rate(pool, 'orient', 2, 100)
+    assert rate == 50.0  # 200 steps over the slower worker's 4 s.
+    assert sorted(calls) == [('orient', 100, 0), ('orient', 100, 1)]
+
