@@ -72,7 +72,7 @@ def _measure_round(envs, samples, reference, reference_rates, steps, random_stat
     """One round: each task's environment and its raw ceiling, then the dm_control reference."""
     for name, env in envs.items():
         rate, resets, reset_seconds, trajectory = random_action_loop(env, steps, random_state,
-                                                                      record=True)
+                                                                     record=True)
         samples[name]['env'].append(rate)
         samples[name]['raw'].append(_raw_ceiling(env, trajectory))
         samples[name]['reset_ms'].append(1e3 * reset_seconds / resets)

@@ -72,4 +72,3 @@ def test_the_random_action_rate_is_the_total_over_the_slowest_worker(monkeypatch
         rate = worker_scaling.random_action_rate(pool, 'orient', 2, 100)
     assert rate == 50.0  # 200 steps over the slower worker's 4 s.
     assert sorted(calls) == [('orient', 100, 0), ('orient', 100, 1)]
-
