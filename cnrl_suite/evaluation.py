@@ -100,7 +100,8 @@ class ConceptEvaluation:
         return dataclasses.asdict(self)
 
 
-def policy_summary(network_name: str, concepts: str, checkpoints: Dict[str, Optional[str]]) -> dict:
+def policy_summary(network_name: str, concepts: str, checkpoints: Dict[str, Optional[str]],
+                   recovery: bool = False) -> dict:
     """Which policy each of the network's selectors ran (Grasp: multilevel only) and, unless the concepts
     are scripted, the digests of the control concepts' weights: what a result names to be repeatable.
 
@@ -108,8 +109,9 @@ def policy_summary(network_name: str, concepts: str, checkpoints: Dict[str, Opti
       network_name: 'flat' or 'multilevel'.
       concepts: the concept source.
       checkpoints: {selector name: its DQN checkpoint, or None for its rule}.
+      recovery: whether the root has Release (`library.multilevel(recovery=True)`).
     """
-    summary = {'root_policy': checkpoints.get(library.ROOT) or 'rule'}
+    summary = {'root_policy': checkpoints.get(library.ROOT) or 'rule', 'recovery': recovery}
     if network_name == 'multilevel':
         summary['grasp_policy'] = checkpoints.get(library.GRASP) or 'rule'
     if concepts != 'scripted':
@@ -119,10 +121,12 @@ def policy_summary(network_name: str, concepts: str, checkpoints: Dict[str, Opti
 
 def failure_cause(terminations, selectors) -> str:
     """The last control concept that ended short of success in a failed episode, and how; if none
-    failed on its own, the one that the episode's end cut short."""
+    failed on its own, the one that the episode's end cut short. A recovery concept (Release) is blamed
+    only when nothing else failed: one that fails after another concept lost the prism did not lose it."""
     failed = [t for t in terminations if t.concept not in selectors and t.reason is not Outcome.SUCCESS]
     if not failed:
         return 'no control concept failed'
+    failed = [t for t in failed if t.concept not in library.RECOVERY_CONCEPTS] or failed
     last = ([t for t in failed if not t.episode_end] or failed)[-1]
     return f'{last.concept}: {last.how}'
 

@@ -14,6 +14,7 @@ from typing import Optional
 from dm_env import specs
 import numpy as np
 
+from agents import checkpointing
 from agents.dqn import actor as dqn_actor
 from agents.dqn import agent as dqn_agent
 from agents.trpo import agent as trpo_agent
@@ -66,7 +67,8 @@ class TRPOConceptPolicy:
 
 
 def dqn_selector_policies(checkpoints, network_name: str, concept_source: str,
-                          invalid_child: str = 'mask', weights_dir: Optional[str] = None) -> dict:
+                          invalid_child: str = 'mask', weights_dir: Optional[str] = None,
+                          recovery: bool = False) -> dict:
     """`library.build` keyword arguments that give each selector in `checkpoints` ({name: path}) the
     greedy DQN policy of its `train_selector` checkpoint; selectors left out (or None) keep their rules.
 
@@ -79,11 +81,25 @@ def dqn_selector_policies(checkpoints, network_name: str, concept_source: str,
     keywords = {selector: library.policy_keyword(network_name, selector) for selector in given}
     if not given:
         return {}
+    if library.ROOT in given:
+        _check_recovery(given[library.ROOT], recovery)
     # One network serves every selector's specs: building it loads the concepts and an environment.
-    network = library.build(network_name, concept_source, invalid_child=invalid_child, weights_dir=weights_dir)
+    network = library.build(network_name, concept_source, invalid_child=invalid_child, weights_dir=weights_dir,
+                            recovery=recovery)
     loop = hierarchy.HierarchicalLoop(network, keep_trace=False)
     return {keywords[selector]: DQNSelectorPolicy(dqn_agent.DQN.from_checkpoint(
         path, hierarchy.SelectorEnvironment(loop, selector))) for selector, path in given.items()}
+
+
+def _check_recovery(path: str, recovery: bool) -> None:
+    """Raises CheckpointError where a selector run was trained with Release in the root
+    (`train_selector --recovery`) and is deployed without it, or the other way round."""
+    state = checkpointing.run_state(path) or {}
+    trained = bool(state.get('settings', {}).get('recovery', False))
+    if trained != recovery:
+        raise checkpointing.CheckpointError(
+            path, 'a root trained with Release (train_selector --recovery) runs only in a network with it: '
+                  f'{"add" if trained else "drop"} --recovery (recovery=True in library.build)')
 
 
 def load_trpo_agent(path: str, concept: str, overrides=None):

@@ -8,6 +8,7 @@ import numpy as np
 
 from cnrl_suite import concepts
 from cnrl_suite import network as network_module
+from cnrl_suite import recovery as recovery_module
 from cnrl_suite import scripted
 from cnrl_suite import staging
 from cnrl_suite import transforms
@@ -26,6 +27,8 @@ FLAT_CHILDREN = ('staging_1', 'orient', 'lift', 'staging_2', 'stack')
 MULTILEVEL_CHILDREN = ('staging_1', 'grasp', 'staging_2', 'stack')
 GRASP_CHILDREN = ('orient', 'lift')
 STAGING_CONCEPTS = ('staging_1', 'staging_2')  # The classical IK concepts every network has.
+RELEASE = recovery_module.ReleaseConcept.name  # The root's last child with `recovery=True`.
+RECOVERY_CONCEPTS = (RELEASE,)  # Concepts that only win back what another concept lost.
 GRASP = grasp_module.GraspConcept.name
 # The selectors of each network, and the `build` keyword that gives each its policy.
 SELECTOR_POLICY_KEYWORDS = {
@@ -121,8 +124,38 @@ def _grasp_order(world):
     return ('lift', 'orient') if _ORIENT.succeeded(world, {}) else ('orient', 'lift')
 
 
+def _release_first(children, rule):
+    """`rule`, but Release wherever it may start: there no other child of the root may."""
+    release = children.index(RELEASE)
+
+    def with_release(world, legal):
+        return release if legal[release] else rule(world, legal)
+    return with_release
+
+
 def rule_selector(children, rule):
     return concepts.RuleSelector(rule, len(children))
+
+
+def release_concept() -> concepts.ControlConcept:
+    """Release (`cnrl_suite.recovery`): opens the hand over a prism tipped in it, so that it may stand
+    again and be grasped anew."""
+    definition = recovery_module.ReleaseConcept()
+    return concepts.ControlConcept(definition, recovery_module.ReleaseController(definition.config),
+                                   state_transform=transforms.world_passthrough(RELEASE), kind='classical')
+
+
+def root_children(network_name: str, recovery: bool = False) -> tuple:
+    """The root selector's children in `network_name`, with Release last when `recovery`."""
+    if network_name not in NETWORKS:
+        raise ValueError(f'unknown network {network_name!r}; valid networks are {", ".join(NETWORKS)}')
+    children = MULTILEVEL_CHILDREN if network_name == 'multilevel' else FLAT_CHILDREN
+    return children + (RELEASE,) if recovery else children
+
+
+def _root_rule(children, grasp_names, recovery):
+    rule = _stage_rule(children, grasp_names)
+    return _release_first(children, rule) if recovery else rule
 
 
 def _invalid_child(invalid_child, selector: str) -> str:
@@ -133,37 +166,44 @@ def _invalid_child(invalid_child, selector: str) -> str:
 
 
 def multilevel(concept_source: str = 'scripted', root_policy=None, grasp_policy=None,
-               invalid_child='mask', regions='deployment',
-               weights_dir: Optional[str] = None) -> network_module.ConceptNetwork:
+               invalid_child='mask', regions='deployment', weights_dir: Optional[str] = None,
+               recovery: bool = False) -> network_module.ConceptNetwork:
     """The paper's two-level network. Policies default to the fixed rules; `invalid_child` is 'mask'
     or 'noop' for both selectors, or {selector name: mode} (those left out mask); `regions` is
     'deployment' or 'training' (`REGIONS`); learned concepts come from `weights_dir` (default the
-    shipped ones)."""
+    shipped ones); `recovery` adds Release as the root's last child, which the rule chooses wherever
+    it may start."""
+    children = root_children('multilevel', recovery)
     grasp_policy = grasp_policy or rule_selector(
         GRASP_CHILDREN, lambda world, legal: _first_legal(_grasp_order(world), GRASP_CHILDREN, legal))
-    root_policy = root_policy or rule_selector(
-        MULTILEVEL_CHILDREN, _stage_rule(MULTILEVEL_CHILDREN, lambda world: ('grasp',)))
+    root_policy = root_policy or rule_selector(children, _root_rule(children, lambda world: ('grasp',),
+                                                                    recovery))
     nodes = [
-        concepts.SelectorConcept(grasp_and_stack.GraspAndStackConcept(), MULTILEVEL_CHILDREN, root_policy,
+        concepts.SelectorConcept(grasp_and_stack.GraspAndStackConcept(), children, root_policy,
                                  invalid_child=_invalid_child(invalid_child, ROOT),
                                  state_transform=selector_state()),
         concepts.SelectorConcept(grasp_module.GraspConcept(), GRASP_CHILDREN, grasp_policy,
                                  invalid_child=_invalid_child(invalid_child, GRASP)),
         *staging_concepts(),
+        *([release_concept()] if recovery else []),
         *control_concepts(concept_source, regions, weights_dir),
     ]
     return network_module.ConceptNetwork(ROOT, nodes)
 
 
 def flat(concept_source: str = 'scripted', root_policy=None, invalid_child='mask',
-         regions='deployment', weights_dir: Optional[str] = None) -> network_module.ConceptNetwork:
-    """The paper's single-level network: one selector over all five control concepts."""
-    root_policy = root_policy or rule_selector(FLAT_CHILDREN, _stage_rule(FLAT_CHILDREN, _grasp_order))
+         regions='deployment', weights_dir: Optional[str] = None,
+         recovery: bool = False) -> network_module.ConceptNetwork:
+    """The paper's single-level network: one selector over all five control concepts (and Release
+    with `recovery`, as in `multilevel`)."""
+    children = root_children('flat', recovery)
+    root_policy = root_policy or rule_selector(children, _root_rule(children, _grasp_order, recovery))
     nodes = [
-        concepts.SelectorConcept(grasp_and_stack.GraspAndStackConcept(), FLAT_CHILDREN, root_policy,
+        concepts.SelectorConcept(grasp_and_stack.GraspAndStackConcept(), children, root_policy,
                                  invalid_child=_invalid_child(invalid_child, ROOT),
                                  state_transform=selector_state()),
         *staging_concepts(),
+        *([release_concept()] if recovery else []),
         *control_concepts(concept_source, regions, weights_dir),
     ]
     return network_module.ConceptNetwork(ROOT, nodes)

@@ -143,6 +143,9 @@ def add_deployed_network_arguments(parser, concepts_default: str = 'scripted') -
     add_network_arguments(parser, concepts_default)
     parser.add_argument('--invalid-child', choices=('mask', 'noop'), default='mask')
     add_regions_argument(parser)
+    parser.add_argument('--recovery', action='store_true',
+                        help='add Release to the root: it opens the hand over a prism tipped in it, so that '
+                             'the prism may stand and be grasped again (cnrl_suite.recovery)')
     add_checkpoint_arguments(parser)
 
 
@@ -151,16 +154,17 @@ def network_from_arguments(parser, args):
     is given; a bad checkpoint ends the launcher with its error."""
     try:
         policies = learned.dqn_selector_policies(checkpoints_from_arguments(args), args.network,
-                                                 args.concepts, args.invalid_child)
+                                                 args.concepts, args.invalid_child, recovery=args.recovery)
     except (ValueError, checkpointing.CheckpointError) as e:
         parser.error(str(e))
     return library.build(args.network, args.concepts, invalid_child=args.invalid_child, regions=args.regions,
-                         **policies)
+                         recovery=args.recovery, **policies)
 
 
 def policy_summary(args) -> dict:
     """`evaluation.policy_summary` of the network flags, for a launcher's JSON."""
-    return evaluation.policy_summary(args.network, args.concepts, checkpoints_from_arguments(args))
+    return evaluation.policy_summary(args.network, args.concepts, checkpoints_from_arguments(args),
+                                     recovery=getattr(args, 'recovery', False))
 
 
 def add_backend_arguments(parser) -> None:

@@ -73,6 +73,9 @@ def _parser() -> argparse.ArgumentParser:
                              'are forced and an untrained selector already succeeds), or masked out, as '
                              'a deployed network does')
     common.add_regions_argument(parser)
+    parser.add_argument('--recovery', action='store_true',
+                        help='add Release to the root (cnrl_suite.recovery): the trained root has one '
+                             'more action')
     parser.add_argument('--stop-at-target', action='store_true',
                         help='stop at the first evaluation that reaches 95%% success')
     parser.add_argument('--selector', default=library.ROOT,
@@ -110,7 +113,8 @@ def main(argv=None):
             max_env_steps=args.max_env_steps, invalid_child=args.invalid_child,
             invalid_choice_penalty=args.invalid_choice_penalty, eval_invalid_child=args.eval_invalid_child,
             regions=args.regions, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
-            stop_at_target=args.stop_at_target, grasp_checkpoint=args.grasp_checkpoint)
+            stop_at_target=args.stop_at_target, grasp_checkpoint=args.grasp_checkpoint,
+            recovery=args.recovery)
         result = training.train_selector(config, dqn, args.out, args.seed, result_path=args.json,
                                          progress_bar=not args.no_progress)
     except (argparse.ArgumentTypeError, ValueError, TypeError, checkpointing.CheckpointError) as e:

@@ -72,6 +72,9 @@ class SelectorTrainingConfig:
     grasp_checkpoint: Optional[str] = None
     # Where the learned concepts' weights are (None: the shipped ones, `learned.WEIGHTS_DIR`).
     weights_dir: Optional[str] = None
+    # Release as the root's last child (`library.build(..., recovery=True)`): a root trained so has one
+    # more action. Our addition, not the paper's.
+    recovery: bool = False
 
     FIELD_BOUNDS = dict(
         network=configs.one_of(*library.NETWORKS), concepts=configs.one_of(*library.CONCEPT_SOURCES),
@@ -98,6 +101,8 @@ class SelectorTrainingConfig:
             settings['grasp_checkpoint'] = os.path.abspath(self.grasp_checkpoint)
         if self.weights_dir:
             settings['weights_dir'] = os.path.abspath(self.weights_dir)
+        if self.recovery:
+            settings['recovery'] = True
         dqn_overrides = runs.changed_fields(dqn, dqn_config.DQNConfig())
         if dqn_overrides:
             settings['dqn_overrides'] = dqn_overrides
@@ -147,11 +152,13 @@ class _SelectorRun:
     def __init__(self, config: SelectorTrainingConfig, dqn: dqn_config.DQNConfig, out_dir: str, seed: int):
         self.config, self.seed = config, seed
         self.frozen = learned.dqn_selector_policies({library.GRASP: config.grasp_checkpoint},
-                                                    config.network, config.concepts, 'mask', config.weights_dir)
+                                                    config.network, config.concepts, 'mask', config.weights_dir,
+                                                    recovery=config.recovery)
         self.run = runs.ResumableRun(out_dir, config.settings(seed, dqn), 'dqn.npz')
         network = library.build(config.network, config.concepts,
                                  invalid_child={config.selector: config.invalid_child},
-                                 regions=config.regions, weights_dir=config.weights_dir, **self.frozen)
+                                 regions=config.regions, weights_dir=config.weights_dir,
+                                 recovery=config.recovery, **self.frozen)
         environment = tasks.load('grasp_and_stack', seed=seeding.derive(seed, 'environment'))
         self.loop = hierarchy.HierarchicalLoop(network, environment,
                                                keep_trace=False,
@@ -182,7 +189,8 @@ class _SelectorRun:
         start = time.perf_counter()
         policies = dict(self.frozen, **{library.policy_keyword(config.network, config.selector): self.policy})
         network = library.build(config.network, config.concepts, invalid_child=config.eval_invalid_child,
-                                regions=config.regions, weights_dir=config.weights_dir, **policies)
+                                regions=config.regions, weights_dir=config.weights_dir,
+                                recovery=config.recovery, **policies)
         result = evaluation.evaluate_network(network, config.eval_episodes,
                                              seeding.derive(self.seed, 'evaluation', progress['episodes']))
         rate = result.activation_success_rate(config.selector)

@@ -279,3 +279,22 @@ def test_handoffs_names_a_missing_selector_checkpoint(tmp_path):
     assert result.returncode == 2
     assert f"argument --selector-checkpoint: no file '{missing}'" in result.stderr
     assert 'Traceback' not in result.stderr
+
+
+def test_a_root_trained_with_release_deploys_only_in_a_network_with_it(tmp_path):
+    out = tmp_path / 'selector'
+    _run('launch.train_selector', '--network', 'multilevel', '--concepts', 'scripted', '--seed', '0', '--out',
+         str(out), '--eval-every', '2', '--eval-episodes', '1', '--no-progress', '--max-env-steps', '200',
+         '--recovery')
+    assert json.loads((out / 'result.json').read_text())['recovery'] is True
+    checkpoint = str(out / 'dqn.npz')
+    summary = tmp_path / 'eval.json'
+    _run('launch.evaluate', '--concepts', 'scripted', '--episodes', '1', '--seed', '0', '--no-progress',
+         '--recovery', '--selector-checkpoint', checkpoint, '--json', str(summary))
+    assert json.loads(summary.read_text())['recovery'] is True
+    without = subprocess.run(_command('launch.evaluate', '--concepts', 'scripted', '--episodes', '1',
+                                      '--selector-checkpoint', checkpoint),
+                             cwd=_REPO, capture_output=True, text=True, timeout=600)
+    assert without.returncode == 2
+    assert 'a root trained with Release (train_selector --recovery) runs only in a network with it: add ' \
+           '--recovery' in without.stderr

@@ -1,0 +1,124 @@
+"""Release: a way back for the network when the prism tips in the closing hand.
+
+Orient and Lift end with Grasp's `prism_tipped` when the prism leans past 15 degrees in the fingers, and
+then no child of the root may start: Staging-1 and Grasp need the prism upright, Staging-2 and Stack
+need it lifted. A prism that leans on its bottom edge stands again once the hand lets go, so Release
+opens the fingers, waits for them to clear, and raises the hand; Staging-1 or Grasp may then start
+again. It is a classical concept like the staging ones, with its own region: it may start only where
+the prism is tipped past Grasp's limit, not lifted, and near the hand. (The fingers may already have
+lost it as it tipped, so Release does not ask that they touch it; a prism dropped on the way to the
+cube may start it too, and where that prism falls over, the failure stays the dropping concept's:
+`evaluation.failure_cause`.)
+"""
+
+import collections
+import dataclasses
+
+import numpy as np
+
+from cnrl_suite import kinematics
+from tasks import grasp as grasp_module
+from tasks import lift as lift_module
+from tasks.shared import concept
+from tasks.shared import configs
+from tasks.shared import constants
+from tasks.shared import geometry
+from tasks.shared import world as world_module
+
+
+@dataclasses.dataclass(frozen=True)
+class ReleaseConfig:
+    step_limit: int = 12  # Choice: room for the fingers to open and the hand to rise.
+    rise: float = 0.06  # How far the open hand rises above where Release began, metres. Choice.
+    open_steps: int = 4  # Steps the arm holds still while the fingers open, before it rises. Choice.
+    start_tilt: float = grasp_module.GraspConfig().tip_limit  # Release starts past Grasp's tip limit.
+    fallen_tilt: float = 80.0  # Degrees: a prism tipped further lies on its side; Release cannot help.
+    upright_tilt: float = 5.0  # Degrees: success needs the prism standing within this of upright.
+    hand_distance_max: float = 0.15  # Pinch point to prism beyond which the prism is not in the hand, m.
+
+    FIELD_BOUNDS = dict(step_limit=configs.COUNT, rise=configs.POSITIVE, open_steps=configs.NON_NEGATIVE,
+                        start_tilt=configs.DEGREES, fallen_tilt=configs.DEGREES, upright_tilt=configs.DEGREES,
+                        hand_distance_max=configs.POSITIVE)
+
+    def __post_init__(self):
+        configs.check_fields(self)
+        if not self.upright_tilt < self.start_tilt < self.fallen_tilt:
+            raise ValueError(f'ReleaseConfig needs upright_tilt < start_tilt < fallen_tilt, got '
+                             f'{self.upright_tilt}, {self.start_tilt} and {self.fallen_tilt}')
+
+
+class ReleaseConcept(concept.ConceptDefinition):
+    """Opens the hand over a prism tipped in it and raises the hand; succeeds once the prism stands."""
+
+    name = 'release'
+    controlled_joints = concept.ARM_JOINTS
+
+    def __init__(self, config: ReleaseConfig = ReleaseConfig()):
+        super().__init__(config)
+        self._lift = lift_module.LiftConcept()
+
+    def hard_coded_velocities(self):
+        velocities = np.zeros(constants.NUM_JOINTS)
+        velocities[constants.NUM_ARM_JOINTS:] = -constants.FINGER_VELOCITY_LIMIT
+        return velocities
+
+    def begin(self, world):
+        return {'pinch_start_height': float(world.pinch_pos[2])}
+
+    def feature_sizes(self):
+        return collections.OrderedDict(prism_tilt=1)
+
+    def features(self, world, context):
+        return collections.OrderedDict(prism_tilt=np.array([geometry.tilt_degrees(world.prism_xmat)]))
+
+    def reward(self, world, context, t):
+        return 0.0
+
+    def reward_bounds(self):
+        return 0.0, 0.0
+
+    def risen(self, world, context) -> bool:
+        """Whether the hand is up most of `rise` from where Release began."""
+        return world.pinch_pos[2] - context['pinch_start_height'] > 0.75 * self.config.rise
+
+    def succeeded(self, world, context):
+        return (geometry.tilt_degrees(world.prism_xmat) < self.config.upright_tilt
+                and not world.contacts[world_module.CONTACT_PRISM_HAND] and self.risen(world, context))
+
+    def failure(self, world, context):
+        if geometry.tilt_degrees(world.prism_xmat) > self.config.fallen_tilt:
+            return concept.Outcome.PRISM_TIPPED
+        if geometry.distance(world.pinch_pos, world.prism_pos) > self.config.hand_distance_max:
+            return concept.Outcome.HAND_TOO_FAR
+        return None
+
+    def measure(self, outcome, world, context):
+        if outcome is concept.Outcome.PRISM_TIPPED:
+            return (concept.tilt(world, self.config.fallen_tilt),)
+        if outcome is concept.Outcome.HAND_TOO_FAR:
+            return (concept.hand_distance(world, self.config.hand_distance_max),)
+        return ()
+
+    def can_start(self, world):
+        return (geometry.tilt_degrees(world.prism_xmat) > self.config.start_tilt
+                and not self._lift.succeeded(world, {}) and super().can_start(world))
+
+
+class ReleaseController:
+    """Holds the arm while the fingers open, then servos the pinch point `rise` straight up."""
+
+    def __init__(self, config: ReleaseConfig = ReleaseConfig()):
+        self._config = config
+        self._steps = 0
+        self._target = None
+
+    def reset(self, world):
+        self._steps = 0
+        above = world.pinch_pos + np.array([0., 0., self._config.rise])
+        self._target = kinematics.shared_kinematics().solve(world, above, yaw=kinematics.pinch_yaw(world))
+
+    def __call__(self, world):
+        self._steps += 1
+        if self._steps <= self._config.open_steps:
+            return np.zeros(constants.NUM_ARM_JOINTS)
+        return kinematics.servo(self._target, world.joint_pos)
