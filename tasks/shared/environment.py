@@ -52,6 +52,28 @@ class FastEnvironment(composer.Environment):
                 if failed_attempts >= self._max_reset_attempts:
                     raise
 
+    def _reset_attempt(self):
+        """composer's reset attempt without the forward pass at MuJoCo's reset state.
+
+        `physics.reset_context()` runs `mj_forward` twice: once at `qpos0`, where every body sits at the
+        origin and the props overlap the arm (as costly as ten physics steps), and once after the task
+        has set the start. Nothing a task's `initialize_episode` does reads what the first computes
+        (it sets positions and velocities, and IK and settling run their own forward passes), so only
+        the second is kept: the same start, bit for bit.
+        """
+        if self._mjcf_never_compiled:  # Compiled once (`recompile_mjcf_every_episode=False`).
+            return super()._reset_attempt()
+        if self._fixed_initial_state:
+            self._random_state.set_state(self._fixed_random_state)
+        physics = self._physics
+        mujoco.mj_resetData(physics.model.ptr, physics.data.ptr)
+        self._hooks.initialize_episode(self._physics_proxy, self._random_state)
+        physics.after_reset()
+        self._observation_updater.reset(self._physics_proxy, self._random_state)
+        self._reset_next_step = False
+        return dm_env.TimeStep(step_type=dm_env.StepType.FIRST, reward=None, discount=None,
+                               observation=self._observation_updater.get_observation())
+
     def episode_start_state(self) -> dict:
         """What the next `reset` draws from, as named arrays: the random state, and the task's state
         across episodes (`episode_start_state` of a task that has one).

@@ -1,5 +1,6 @@
 """Randomized start states: prop placement, arm poses by inverse kinematics, joint noise."""
 
+import logging
 import math
 
 from absl import logging as absl_logging
@@ -41,6 +42,26 @@ def tilted(quat: np.ndarray, random_state, max_angle: float) -> np.ndarray:
     result = np.empty(4)
     mujoco.mju_mulQuat(result, tilt, quat)
     return result
+
+
+class _SolveWarningFilter(logging.Filter):
+    """Drops dm_control's "Failed to converge" IK warning while `active` (inside `ArmPoser`'s solves).
+
+    A filter on absl's logger, switched by a flag, costs nothing per solve; changing absl's verbosity
+    around each solve went through its flags and took about a tenth of a reset.
+    """
+
+    def __init__(self):
+        super().__init__()
+        self.active = False
+
+    def filter(self, record):
+        return not (self.active and record.levelno == logging.WARNING
+                    and str(record.msg).startswith('Failed to converge'))
+
+
+_IK_WARNING_FILTER = _SolveWarningFilter()
+absl_logging.get_absl_logger().addFilter(_IK_WARNING_FILTER)
 
 
 class ArmPoser:
@@ -89,15 +110,14 @@ class ArmPoser:
         scratch.data.qpos[indices['qpos'][:constants.NUM_ARM_JOINTS]] = (
             constants.HOME_ARM_QPOS if start_qpos is None else start_qpos)
         joint_names = self._world.joint_names[:num_joints]
-        verbosity = absl_logging.get_verbosity()
-        absl_logging.set_verbosity(absl_logging.ERROR)
+        _IK_WARNING_FILTER.active = True
         try:
             result = inverse_kinematics.qpos_from_site_pose(
                 scratch, self._world.hand.pinch_site.full_identifier, target_pos=pinch_pos,
                 target_quat=pinch_quat, joint_names=joint_names, tol=_IK_TOLERANCE,
                 max_steps=_IK_MAX_STEPS, inplace=True)
         finally:
-            absl_logging.set_verbosity(verbosity)
+            _IK_WARNING_FILTER.active = False
         arm_qpos = result.qpos[indices['qpos'][:constants.NUM_ARM_JOINTS]].copy()
         return arm_qpos, bool(result.success), float(result.err_norm)
 

@@ -65,21 +65,26 @@ def test_same_seed_same_trajectory(name):
             np.testing.assert_array_equal(a[key], b[key])
 
 
-def test_one_call_stepping_matches_composer_stepping_exactly():
-    """FastEnvironment changes where time goes, not what the task computes."""
-    fast = tasks.load('lift', seed=5)
-    reference = composer.Environment(tasks.make_task('lift'), random_state=5,
+@pytest.mark.parametrize('task', ['orient', 'lift', 'stack', 'grasp_and_stack'])
+def test_one_call_stepping_and_resets_match_composer_exactly(task):
+    """FastEnvironment changes where time goes, not what the task computes: its steps and its resets
+    (without the forward pass at MuJoCo's reset state) give composer's observations bit for bit."""
+    fast = tasks.load(task, seed=5)
+    reference = composer.Environment(tasks.make_task(task), random_state=5,
                                      strip_singleton_obs_buffer_dim=True,
                                      recompile_mjcf_every_episode=False, max_reset_attempts=5)
     spec = fast.action_spec()
     random_state = np.random.RandomState(0)
     a, b = fast.reset(), reference.reset()
-    for _ in range(120):
+    resets = 0
+    for _ in range(320):
         for key in a.observation:
             np.testing.assert_array_equal(a.observation[key], b.observation[key])
         assert (a.step_type, a.reward, a.discount) == (b.step_type, b.reward, b.discount)
+        resets += a.first()
         action = random_state.uniform(spec.minimum, spec.maximum)
         a, b = fast.step(action), reference.step(action)
+    assert resets >= 3  # The first reset compiles the model; the others take the lighter path.
 
 
 def _yaw(quat):
