@@ -92,8 +92,8 @@ def dqn_selector_policies(checkpoints, network_name: str, concept_source: str,
 
 
 def _check_recovery(path: str, recovery: bool) -> None:
-    """Raises CheckpointError where a selector run was trained with Release in the root
-    (`train_selector --recovery`) and is deployed without it, or the other way round."""
+    """Raises CheckpointError where a root was trained with Release among its children (`train_selector
+    --recovery`) and is deployed without it, or the other way round: its number of actions differs."""
     state = checkpointing.run_state(path) or {}
     trained = bool(state.get('settings', {}).get('recovery', False))
     if trained != recovery:
