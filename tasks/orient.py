@@ -84,8 +84,7 @@ class OrientConcept(concept.ConceptDefinition):
     def __init__(self, config: OrientConfig = OrientConfig()):
         super().__init__(config)
         self._axes, self._theta_xy_max = shaping.grasp_axes(config)
-        self._angled_world, self._world_angles = None, None
-        self._measured_world, self._world_errors = None, None
+        self._measured_world, self._measurement = None, None
 
     def hard_coded_velocities(self):
         velocities = np.zeros(constants.NUM_JOINTS)
@@ -99,13 +98,18 @@ class OrientConcept(concept.ConceptDefinition):
     def begin(self, world):
         return {'theta_xy_start': self.errors(world)[1]}
 
+    def _measure(self, world):
+        """(the finger line's angles to the prism's axes, `errors`) of `world`. Features, reward and
+        terminals each ask about one world state, so the latest answer is kept."""
+        if world is not self._measured_world:
+            angles = geometry.line_axis_angles(geometry.finger_line(world.pinch_xmat), world.prism_xmat)
+            theta_xy, theta_z = geometry.alignment_error(angles, self._axes)
+            distance = geometry.distance(world.pinch_pos, self.goal(world))
+            self._measured_world, self._measurement = world, (angles, (distance, theta_xy, theta_z))
+        return self._measurement
+
     def _angles(self, world):
-        """The finger line's angles to the prism's axes. Features, reward and terminals each ask about
-        one world state, so the latest answer is kept."""
-        if world is not self._angled_world:
-            line = geometry.finger_line(world.pinch_xmat)
-            self._angled_world, self._world_angles = world, geometry.line_axis_angles(line, world.prism_xmat)
-        return self._world_angles
+        return self._measure(world)[0]
 
     def feature_sizes(self):
         sizes = collections.OrderedDict(arm_joint_sin_cos=12, arm_joint_vel=6, prism_pose=7,
@@ -130,13 +134,8 @@ class OrientConcept(concept.ConceptDefinition):
         return features
 
     def errors(self, world):
-        """(distance to the goal, theta_xy, theta_z) of the current state (the latest kept, as in
-        `_angles`)."""
-        if world is not self._measured_world:
-            theta_xy, theta_z = geometry.alignment_error(self._angles(world), self._axes)
-            self._measured_world = world
-            self._world_errors = geometry.distance(world.pinch_pos, self.goal(world)), theta_xy, theta_z
-        return self._world_errors
+        """(distance to the goal, theta_xy, theta_z) of the current state."""
+        return self._measure(world)[1]
 
     def succeeded(self, world, context):
         del context  # Unused.
