@@ -119,23 +119,31 @@ class ScriptedOrient:
 
 
 class ScriptedLift:
-    """Closes the opposed fingers until pinched, then raises the prism straight up with joints 1-3.
+    """Lowers the open hand to a deep grasp and closes the opposed fingers until pinched, then raises
+    the prism straight up with joints 1-3.
 
-    Joints 1-3 alone turn the hand as they lift, and servoing them to one far IK target swings the
-    prism sideways out of Lift's 2 cm cylinder; so while lifting it re-solves, each step, for a
-    setpoint `lead` above the pinch point on the vertical through where the lift began.
+    Orient leaves the pinch point 1.5 cm above the prism's centre; closed there, the fingers hold the
+    prism by its top edge and it slides out of the grip on Staging-2's carry. So while the fingers
+    close, joints 1-3 lower the pinch point to `grasp_height` above the centre. Joints 1-3 alone turn
+    the hand as they lift, and servoing them to one far IK target swings the prism sideways out of
+    Lift's 2 cm cylinder; so while lifting it re-solves, each step, for a setpoint `lead` above the
+    pinch point on the vertical through where the lift began.
     """
 
-    def __init__(self, config=lift_module.LiftConfig(), lead=0.03, close_steps=40):
+    def __init__(self, config=lift_module.LiftConfig(), lead=0.03, close_steps=40, grasp_height=0.0):
         self._definition = lift_module.LiftConcept(config)
         self._lead = lead
         self._close_steps = close_steps
+        self._grasp_height = grasp_height  # Pinch point above the prism's centre while closing, m.
         self._steps = 0
+        self._grasp_joints = None  # Joints 1-3 that put the pinch point at the grasp height.
         self._lift_axis = None  # (x, y) of the vertical the pinch point rises along.
 
     def reset(self, world):
         self._steps = 0
         self._lift_axis = None
+        grasp_point = np.array([*world.pinch_pos[:2], world.prism_pos[2] + self._grasp_height])
+        self._grasp_joints = kinematics.shared_kinematics().solve(world, grasp_point, yaw=None, num_joints=3)
 
     def __call__(self, world):
         self._steps += 1
@@ -146,7 +154,8 @@ class ScriptedLift:
         if self._lift_axis is None and ((pinched and settled) or self._steps >= self._close_steps):
             self._lift_axis = world.pinch_pos[:2].copy()
         if self._lift_axis is None:
-            return np.concatenate([np.zeros(3), fingers])
+            arm = kinematics.servo(self._grasp_joints, world.joint_pos, slice(0, 3), gain=5.0)
+            return np.concatenate([arm, fingers])
         setpoint = np.array([*self._lift_axis, world.pinch_pos[2] + self._lead])
         target = kinematics.shared_kinematics().solve(world, setpoint, yaw=None, num_joints=3)
         return np.concatenate([kinematics.servo(target, world.joint_pos, slice(0, 3), gain=5.0), fingers])

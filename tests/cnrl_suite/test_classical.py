@@ -1,9 +1,13 @@
-"""The classical concepts' IK: stalled solves, and Staging-2 aiming again when the prism shifts."""
+"""The classical concepts' IK: stalled solves, Staging-2 aiming again when the prism shifts, and the
+scripted Lift's deep grasp."""
 
 import numpy as np
+import pytest
 
 from cnrl_suite import kinematics
 from cnrl_suite import scripted
+import tasks
+from tasks import lift
 from tasks.shared import constants
 from tasks.shared import initializers
 from tests.tasks import helpers
@@ -60,3 +64,25 @@ def test_staging_2_aims_again_when_the_prism_has_shifted_in_the_grip():
         # At the last waypoint, settled: held at the point it aimed for, or, the prism 3 cm off the
         # Staging-2 point, aiming the pinch point 3 cm the other way.
         assert np.any(np.abs(command) > 0.05) == expect_motion, (shift, command)
+
+
+def _lifted_grasp_depth(seed, controller):
+    """Runs `controller` through one episode of the Lift task; its outcome and the grasp's depth then."""
+    environment = tasks.load('lift', seed=seed)
+    timestep = environment.reset()
+    controller.reset(environment.task.world_state)
+    while not timestep.last():
+        timestep = environment.step(controller(environment.task.world_state))
+    depth = lift.LiftConcept().grasp_depth(environment.task.world_state)
+    environment.close()
+    return environment.task.outcome, depth
+
+
+@pytest.mark.parametrize('seed', [0, 1, 2])
+def test_the_scripted_lift_holds_the_prism_by_its_centre_not_its_top_edge(seed):
+    # Closed where Orient leaves the hand (1.5 cm above the prism's centre), the fingers hold the
+    # prism 1.4-1.6 cm out of the hand; lowered first, within half a centimetre of its centre.
+    outcome, depth = _lifted_grasp_depth(seed, scripted.ScriptedLift())
+    assert outcome is tasks.Outcome.SUCCESS and abs(depth) < 0.005, (outcome, depth)
+    outcome, depth = _lifted_grasp_depth(seed, scripted.ScriptedLift(grasp_height=0.015))
+    assert outcome is tasks.Outcome.SUCCESS and depth > 0.012, (outcome, depth)

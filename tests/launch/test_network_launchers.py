@@ -62,17 +62,19 @@ def test_bench_recording_reports_each_configuration_against_the_loop_alone(tmp_p
 
 
 def test_record_replays_a_failed_episode_that_evaluate_lists(tmp_path):
-    # The scripted network's second episode at seed 5 fails here (Staging-2 puts the prism on the table).
+    # The learned network's second episode at seed 45 fails here: Lift tips the prism 29 degrees, past
+    # Grasp's 15, and no child of the root may start (the scripted network failed in none of the first 4
+    # episodes at 400 seeds).
     out = tmp_path / 'eval.json'
-    result = _run('launch.evaluate', '--network', 'multilevel', '--concepts', 'scripted', '--episodes', '2',
-                  '--seed', '5', '--json', str(out), '--no-progress')
+    result = _run('launch.evaluate', '--network', 'multilevel', '--concepts', 'learned', '--episodes', '2',
+                  '--seed', '45', '--json', str(out), '--no-progress')
     failed = json.loads(out.read_text())['failed_episodes']
     assert [f['episode'] for f in failed] == [1]
     assert failed[0]['ended'][-1][:2] == ['grasp_and_stack', failed[0]['outcome']]
     assert failed[0]['ended'][-1][3].startswith('staging_1: prism_tipped: tilt ')  # What each child met.
     assert f'1 ({failed[0]["cause"]})' in result.stdout
     recording = tmp_path / 'failed.rrd'
-    replay = _run('launch.record', '--network', 'multilevel', '--concepts', 'scripted', '--seed', '5',
+    replay = _run('launch.record', '--network', 'multilevel', '--concepts', 'learned', '--seed', '45',
                   '--episode', '1', '--out', str(recording))
     assert f'episode 1: {failed[0]["outcome"]} in {failed[0]["env_steps"]} steps' in replay.stdout
     assert recording.stat().st_size > 10_000
