@@ -146,26 +146,38 @@ class SelectorTrainingResult:
 _TIME_SPLIT = {'environment': 'environment_seconds', 'concepts': 'concept_seconds', 'dqn': 'agent_seconds'}
 
 
+def frozen_policies(config: SelectorTrainingConfig) -> dict:
+    """The `library.build` policies of the selectors not trained: Grasp's checkpoint, if given."""
+    return learned.dqn_selector_policies({library.GRASP: config.grasp_checkpoint}, config.network,
+                                         config.concepts, 'mask', config.weights_dir, recovery=config.recovery)
+
+
+def training_environment(config: SelectorTrainingConfig, seed: int,
+                         frozen: Optional[dict] = None) -> hierarchy.SelectorEnvironment:
+    """The selector's SMDP as its training run steps it: the network with the other selectors frozen
+    (`frozen`, default `frozen_policies(config)`), on the full task seeded from `seed`."""
+    frozen = frozen_policies(config) if frozen is None else frozen
+    network = library.build(config.network, config.concepts, invalid_child={config.selector: config.invalid_child},
+                            regions=config.regions, weights_dir=config.weights_dir, recovery=config.recovery,
+                            **frozen)
+    environment = tasks.load('grasp_and_stack', seed=seeding.derive(seed, 'environment'))
+    loop = hierarchy.HierarchicalLoop(network, environment, keep_trace=False,
+                                      invalid_choice_penalty=config.invalid_choice_penalty)
+    return hierarchy.SelectorEnvironment(loop, config.selector)
+
+
 class _SelectorRun:
     """One selector training run's pieces: the network, its loop, the agent and the run's folder."""
 
     def __init__(self, config: SelectorTrainingConfig, dqn: dqn_config.DQNConfig, out_dir: str, seed: int):
         self.config, self.seed = config, seed
-        self.frozen = learned.dqn_selector_policies({library.GRASP: config.grasp_checkpoint},
-                                                    config.network, config.concepts, 'mask', config.weights_dir,
-                                                    recovery=config.recovery)
+        self.frozen = frozen_policies(config)
         self.run = runs.ResumableRun(out_dir, config.settings(seed, dqn), 'dqn.npz')
-        network = library.build(config.network, config.concepts,
-                                 invalid_child={config.selector: config.invalid_child},
-                                 regions=config.regions, weights_dir=config.weights_dir,
-                                 recovery=config.recovery, **self.frozen)
-        environment = tasks.load('grasp_and_stack', seed=seeding.derive(seed, 'environment'))
-        self.loop = hierarchy.HierarchicalLoop(network, environment,
-                                               keep_trace=False,
-                                               invalid_choice_penalty=config.invalid_choice_penalty)
-        self.environment = hierarchy.SelectorEnvironment(self.loop, config.selector)
+        self.environment = training_environment(config, seed, self.frozen)
+        self.loop = self.environment.loop
         self.agent = dqn_agent.DQN(self.environment, dqn, seed=seeding.derive(seed, 'agent'))
         self.policy = learned.DQNSelectorPolicy(self.agent)
+        self._evaluation_network = None  # The greedy policy's network, built at the first evaluation.
         self.progress = dict(settings=self.run.settings, episodes=0, env_steps=0, decisions=0,
                              eval_env_steps=0, evaluations=[], agent_seconds=0.0, wall_seconds=0.0)
 
@@ -187,11 +199,12 @@ class _SelectorRun:
         config, progress = self.config, self.progress
         self.policy.refresh()
         start = time.perf_counter()
-        policies = dict(self.frozen, **{library.policy_keyword(config.network, config.selector): self.policy})
-        network = library.build(config.network, config.concepts, invalid_child=config.eval_invalid_child,
-                                regions=config.regions, weights_dir=config.weights_dir,
-                                recovery=config.recovery, **policies)
-        result = evaluation.evaluate_network(network, config.eval_episodes,
+        if self._evaluation_network is None:  # Built once: its policies are these objects, refreshed.
+            policies = dict(self.frozen, **{library.policy_keyword(config.network, config.selector): self.policy})
+            self._evaluation_network = library.build(
+                config.network, config.concepts, invalid_child=config.eval_invalid_child, regions=config.regions,
+                weights_dir=config.weights_dir, recovery=config.recovery, **policies)
+        result = evaluation.evaluate_network(self._evaluation_network, config.eval_episodes,
                                              seeding.derive(self.seed, 'evaluation', progress['episodes']))
         rate = result.activation_success_rate(config.selector)
         progress['eval_env_steps'] += result.env_steps

@@ -1,8 +1,10 @@
-"""End-to-end smoke runs of evaluate, record, handoffs and train_selector on tiny budgets, resume included."""
+"""End-to-end smoke runs of evaluate, record, handoffs, train_selector and bench_selector on tiny budgets,
+resume included."""
 
 import json
 import os
 import signal
+import statistics
 import subprocess
 import sys
 import time
@@ -300,3 +302,17 @@ def test_a_root_trained_with_release_deploys_only_in_a_network_with_it(tmp_path)
     assert without.returncode == 2
     assert 'a root trained with Release (train_selector --recovery) runs only in a network with it: add ' \
            '--recovery' in without.stderr
+
+
+def test_bench_selector_reports_training_against_random_choices(tmp_path):
+    out = tmp_path / 'bench.json'
+    result = _run('launch.bench_selector', '--concepts', 'scripted', '--env-steps', '300', '--rounds', '2',
+                  '--eval-every', '2', '--eval-episodes', '1', '--json', str(out))
+    figures = json.loads(out.read_text())
+    assert len(figures['round_ratios']) == 2 and all(r > 0 for r in figures['round_ratios'])
+    assert figures['training_to_random'] == statistics.median(figures['round_ratios'])
+    # Figures are reported, never judged: only that the evaluations' time was taken out.
+    assert figures['samples_per_second'] > figures['samples_per_second_with_evaluations'] > 0
+    assert set(figures['time_split']) == {'environment', 'concepts', 'dqn', 'evaluation', 'loop'}
+    assert figures['config']['max_env_steps'] == 300 and figures['config']['eval_episodes'] == 1
+    assert 'training / random choices: ' in result.stdout
