@@ -74,7 +74,7 @@ class GraspAndStackConcept(concept.ConceptDefinition):
         super().__init__(config)
         self.lift = lift.LiftConcept()
         self.stack = stack.StackConcept()
-        self._staged_world, self._stage = None, 0
+        self._stage = concept.LatestWorldValue(self._compute_stage)
 
     def hard_coded_velocities(self):
         return np.zeros(constants.NUM_JOINTS)
@@ -105,9 +105,7 @@ class GraspAndStackConcept(concept.ConceptDefinition):
     def stage(self, world) -> int:
         """The highest stage the state is in: 0 none, 1 staged above the prism, 2 grasped, 3 staged above
         the cube, 4 stacked. Reward and terminals both ask, so the latest answer is kept."""
-        if world is not self._staged_world:
-            self._staged_world, self._stage = world, self._compute_stage(world)
-        return self._stage
+        return self._stage(world)
 
     def _compute_stage(self, world) -> int:
         if self.stack.succeeded(world, {}):

@@ -84,7 +84,7 @@ class OrientConcept(concept.ConceptDefinition):
     def __init__(self, config: OrientConfig = OrientConfig()):
         super().__init__(config)
         self._axes, self._theta_xy_max = shaping.grasp_axes(config)
-        self._measured_world, self._measurement = None, None
+        self._measure = concept.LatestWorldValue(self._measurement)
 
     def hard_coded_velocities(self):
         velocities = np.zeros(constants.NUM_JOINTS)
@@ -98,15 +98,13 @@ class OrientConcept(concept.ConceptDefinition):
     def begin(self, world):
         return {'theta_xy_start': self.errors(world)[1]}
 
-    def _measure(self, world):
-        """(the finger line's angles to the prism's axes, `errors`) of `world`. Features, reward and
-        terminals each ask about one world state, so the latest answer is kept."""
-        if world is not self._measured_world:
-            angles = geometry.line_axis_angles(geometry.finger_line(world.pinch_xmat), world.prism_xmat)
-            theta_xy, theta_z = geometry.alignment_error(angles, self._axes)
-            distance = geometry.distance(world.pinch_pos, self.goal(world))
-            self._measured_world, self._measurement = world, (angles, (distance, theta_xy, theta_z))
-        return self._measurement
+    def _measurement(self, world):
+        """(the finger line's angles to the prism's axes, `errors`) of `world`; `_measure` keeps the
+        latest, as features, reward and terminals each ask about one world state."""
+        angles = geometry.line_axis_angles(geometry.finger_line(world.pinch_xmat), world.prism_xmat)
+        theta_xy, theta_z = geometry.alignment_error(angles, self._axes)
+        distance = geometry.distance(world.pinch_pos, self.goal(world))
+        return angles, (distance, theta_xy, theta_z)
 
     def _angles(self, world):
         return self._measure(world)[0]

@@ -112,6 +112,24 @@ def finger_line_yaw_pitch(world, axes: tuple, frame_xmat=None) -> np.ndarray:
     return geometry.signed_line_orientation(geometry.finger_line(world.pinch_xmat), xmat, axes) / 90.0
 
 
+class LatestWorldValue:
+    """`compute(world)` for the latest world state asked about, kept until another state is asked.
+
+    Features, reward and terminals each ask about the same state in turn, and every control step makes
+    a new `WorldState`; states hold arrays and do not hash, so identity, not `functools.lru_cache`,
+    tells them apart.
+    """
+
+    def __init__(self, compute):
+        self._compute = compute
+        self._world, self._value = None, None
+
+    def __call__(self, world):
+        if world is not self._world:
+            self._world, self._value = world, self._compute(world)
+        return self._value
+
+
 def step_decay(t: int, step_limit: int) -> float:
     """The appendix's time decay gamma_t = 1 - t / t_max, with t the 0-based index of the step."""
     return 1.0 - t / step_limit
