@@ -109,8 +109,28 @@ def load_trpo_agent(path: str, concept: str, overrides=None):
         path, functools.partial(tasks.load, concept, **(overrides or {})), num_workers=0)
 
 
+# Policies loaded in this process: (file, its mtime and size, concept, task config) -> TRPOConceptPolicy.
+_LOADED_POLICIES = {}
+
+
 def load_trpo_policy(path: str, definition) -> TRPOConceptPolicy:
-    """The deterministic policy of a TRPO checkpoint trained in `definition`'s task."""
+    """The deterministic policy of a TRPO checkpoint trained in `definition`'s task.
+
+    Loaded once per process for each checkpoint file and task config, and again when the file changes:
+    loading builds a TRPO agent, and with it the task twice (its specs and its worker), about 0.2 s,
+    and every network built over the concept asks for it. The policy is memoryless, so networks share it.
+    """
+    if not os.path.exists(path):
+        return _load_trpo_policy(path, definition)  # Raises the checkpoint's own error.
+    stat = os.stat(path)
+    key = (os.path.realpath(path), stat.st_mtime_ns, stat.st_size, definition.name,
+           repr(dataclasses.asdict(definition.config)))
+    if key not in _LOADED_POLICIES:
+        _LOADED_POLICIES[key] = _load_trpo_policy(path, definition)
+    return _LOADED_POLICIES[key]
+
+
+def _load_trpo_policy(path: str, definition) -> TRPOConceptPolicy:
     # The task only supplies specs here; built with the definition's config, as state options change them.
     agent = load_trpo_agent(path, definition.name, dataclasses.asdict(definition.config))
     try:

@@ -47,3 +47,19 @@ def test_weight_digests_name_the_files_that_ran(tmp_path):
     (tmp_path / 'notes.npz').write_bytes(b'not a concept')
     # sha256(b'weights'), first 16 hex digits; concepts without a file are left out.
     assert learned.weights_digests(str(tmp_path)) == {'lift': '9a129038d9a00aed'}
+
+
+def test_a_checkpoint_is_loaded_once_per_process_and_again_when_the_file_changes(tmp_path):
+    copy = tmp_path / 'orient.npz'
+    with open(os.path.join(learned.WEIGHTS_DIR, 'orient.npz'), 'rb') as shipped:
+        copy.write_bytes(shipped.read())
+    trained = learned.trained_overrides(learned.WEIGHTS_DIR, 'orient')
+    definition = lambda **changes: tasks.make_definition('orient', **dict(trained, **changes))
+    first = learned.load_trpo_policy(str(copy), definition())
+    assert learned.load_trpo_policy(str(copy), definition()) is first
+    assert learned.load_trpo_policy(str(copy), definition(d_max=0.2)) is not first  # Another task config.
+    observation = np.linspace(-1.0, 1.0, first.observation_spec.shape[0])
+    os.utime(copy, ns=(1, 1))  # The same weights written again: loaded again, acting the same.
+    again = learned.load_trpo_policy(str(copy), definition())
+    assert again is not first
+    np.testing.assert_array_equal(again(observation), first(observation))
