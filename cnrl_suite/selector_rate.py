@@ -29,17 +29,19 @@ def random_choice_rate(config: selector_training.SelectorTrainingConfig, env_ste
     environment = selector_training.training_environment(config, seed)
     loop = environment.loop
     random_state = np.random.default_rng(seed)
-    timestep = environment.reset()
-    first = loop.env_steps
-    start = time.perf_counter()
-    while loop.env_steps - first < env_steps:
-        if timestep.last():
-            timestep = environment.reset()
-            continue
-        legal = np.flatnonzero(timestep.observation['legal_actions'])
-        timestep = environment.step(random_state.choice(legal))
-    seconds = time.perf_counter() - start
-    environment.loop.environment.close()
+    try:
+        timestep = environment.reset()
+        first = loop.env_steps
+        start = time.perf_counter()
+        while loop.env_steps - first < env_steps:
+            if timestep.last():
+                timestep = environment.reset()
+                continue
+            legal = np.flatnonzero(timestep.observation['legal_actions'])
+            timestep = environment.step(random_state.choice(legal))
+        seconds = time.perf_counter() - start
+    finally:
+        loop.environment.close()
     return (loop.env_steps - first) / seconds
 
 
