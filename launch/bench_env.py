@@ -7,7 +7,10 @@ For each task it prints env steps/s with uniformly random actions, resets includ
 lengths the task's own terminals give; the mean reset time; the ratio of steps/s to the raw ceiling
 (bare `mujoco.mj_step` replaying the same starts and controls); and the ratio to dm_control's
 `manipulation.load('stack_2_bricks_features')` with the same loop (`cnrl_suite.benchmark`). Rounds
-alternate and report medians: only the ratios measured side by side in one run mean much.
+alternate and report medians: only the ratios measured side by side in one run mean much. A second
+table splits a step's microseconds into the physics call (timed inside the loop), the resets and the
+rest, beside the ceiling's, and gives the bound: the ratio with all but the physics call and the resets
+free.
 
 With `--profile` it prints instead where each task's step goes (`cnrl_suite.step_profile`): the
 physics call, composer's hooks, the action, the world snapshot, features, terminals, reward, the

@@ -2,10 +2,13 @@
 
 import json
 
+import numpy as np
 import pytest
 
+from cnrl_suite import benchmark
 from cnrl_suite import step_profile
 from launch import bench_env
+import tasks
 
 
 class _Clock:
@@ -99,3 +102,21 @@ def test_bench_env_profile_prints_and_writes_the_parts(tmp_path, capsys):
     assert 'physics' in printed and 'lift' in printed
     written = json.loads(out.read_text())
     assert set(written) == {'lift'} and written['lift']['steps'] == 100
+
+
+def test_the_benchmark_times_the_physics_call_and_then_puts_back_what_was_there():
+    env = tasks.load('orient', seed=0)
+    env.reset()
+    action = np.zeros(env.action_spec().shape)
+    with benchmark._timed_physics(env) as seconds:  # pylint: disable=protected-access
+        env.step(action)
+        after_one = seconds[0]
+        env.step(action)
+    assert 0 < after_one < seconds[0]
+    assert '_step_physics' not in vars(env)  # The class's own method again.
+    calls = []
+    env._step_physics = lambda: calls.append(1)  # pylint: disable=protected-access
+    with benchmark._timed_physics(env):  # pylint: disable=protected-access
+        env.step(action)
+    assert calls == [1] and env._step_physics() is None and calls == [1, 1]  # pylint: disable=protected-access
+    env.close()

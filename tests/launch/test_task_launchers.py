@@ -29,6 +29,9 @@ def test_bench_env_reports_ratios(tmp_path):
                     'ratio_to_dm_control_stack'):
             assert row[key] > 0, key
         assert row['mean_episode_steps'] > 0
+        assert row['physics_us_in_loop'] > 0 and row['ceiling_us'] > 0
+        # Each round's bound counts only part of the same wall time, so it is never below the ratio.
+        assert row['ratio_without_step_python'] >= row['ratio_to_ceiling']
     assert figures['dm_control_stack_steps_per_second'] > 0
     # Starts whose IK missed are drawn again: counted, not logged as errors or IK warnings.
     redraws = {name: figures['tasks'][name]['start_redraws'] for name in ('orient', 'grasp_and_stack')}
