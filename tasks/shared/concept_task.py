@@ -33,6 +33,7 @@ class ConceptTask(composer.Task):
         self._start_state = start_state
         self._poser = initializers.ArmPoser(world)
         self._action_spec = definition.action_spec()
+        self._check_action = actions.ActionCheck(self._action_spec)
         self.set_timesteps(control_timestep=constants.CONTROL_TIMESTEP,
                            physics_timestep=constants.PHYSICS_TIMESTEP)
         self._state = None
@@ -153,7 +154,7 @@ class ConceptTask(composer.Task):
 
     def before_step(self, physics, action, random_state):
         del random_state  # Unused.
-        action = actions.validate_action(action, self._action_spec)
+        action = self._check_action(action)
         physics.data.ctrl[self._world.indices['ctrl_slice']] = self._definition.joint_velocities(action)
 
     def after_step(self, physics, random_state):

@@ -88,6 +88,11 @@ class World:
     def __init__(self):
         self.arena = arena_module.TableTop()
         self.arm = kinova.JacoArm()
+        # The arm's joint torque sensors need MuJoCo's acceleration-stage pass at every physics step,
+        # about 6% of a step, and no state vector reads torques; without them the physics is the same.
+        # (The arm's `joints_torque` observable reads them, so it goes too.)
+        for sensor in self.arm.joint_torque_sensors:
+            sensor.remove()
         self.hand = kinova.JacoHand(use_pinch_site_as_tcp=True)
         self.arm.attach(self.hand)
         self.arena.attach(self.arm).pos = constants.ARM_BASE_POSITION

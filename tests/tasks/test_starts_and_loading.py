@@ -1,6 +1,7 @@
 """Loading, action checks, determinism, start-state distributions and their contacts, state options."""
 
 from dm_control import composer
+from dm_control import mjcf
 import numpy as np
 import pytest
 
@@ -246,3 +247,25 @@ def test_starts_whose_ik_fails_are_drawn_again_and_counted_not_logged(caplog):
             redraws.append(env.start_redraws)
     assert redraws == [0, 0, 0, 0, 0, 0, 0, 1, 1, 2]  # Lift's starts at seed 0: resets 8 and 10 redrew.
     assert not [r for r in caplog.records if r.levelname in ('ERROR', 'WARNING')]  # Nor IK warnings.
+
+
+def test_the_world_has_no_sensors_and_steps_as_one_with_the_arms_torque_sensors():
+    """The arm's torque sensors are removed for speed: the physics they leave is the same, bit for bit."""
+    with_sensors = world_module.World()
+    for joint in with_sensors.arm.joints:  # As dm_control's JacoArm adds them, on the sites it keeps.
+        site = joint.parent.find('site', joint.name + '_site')
+        with_sensors.arm.mjcf_model.sensor.add('torque', site=site, name=joint.name + '_torque')
+    physics = {name: mjcf.Physics.from_mjcf_model(world.arena.mjcf_model)
+               for name, world in (('without', world_module.World()), ('with', with_sensors))}
+    assert physics['without'].model.nsensor == 0 and physics['with'].model.nsensor == 6
+    random_state = np.random.RandomState(0)
+    for p in physics.values():
+        p.data.qpos[:constants.NUM_ARM_JOINTS] = constants.HOME_ARM_QPOS
+    for _ in range(50):
+        ctrl = random_state.uniform(-1, 1, physics['with'].model.nu)
+        for p in physics.values():
+            p.data.ctrl[:] = ctrl
+            p.step()
+        np.testing.assert_array_equal(physics['without'].data.qpos, physics['with'].data.qpos)
+        np.testing.assert_array_equal(physics['without'].data.qvel, physics['with'].data.qvel)
+    assert np.any(physics['with'].data.sensordata != 0)  # The sensors ran beside the same physics.
