@@ -8,6 +8,7 @@ grasp-and-stack task exposes the whole snapshot in its observation, so a concept
 import collections
 from typing import NamedTuple
 
+from dm_control.composer.observation import observable
 from dm_control.entities.manipulators import kinova
 import numpy as np
 
@@ -90,9 +91,11 @@ class World:
         self.arm = kinova.JacoArm()
         # The arm's joint torque sensors need MuJoCo's acceleration-stage pass at every physics step,
         # about 6% of a step, and no state vector reads torques; without them the physics is the same.
-        # (The arm's `joints_torque` observable reads them, so it goes too.)
+        # The arm's `joints_torque` observable read them: enabled, it now says so.
         for sensor in self.arm.joint_torque_sensors:
             sensor.remove()
+        self.arm.observables.add_observable('joints_torque', observable.Generic(_no_torque_sensors),
+                                            enabled=False)
         self.hand = kinova.JacoHand(use_pinch_site_as_tcp=True)
         self.arm.attach(self.hand)
         self.arena.attach(self.arm).pos = constants.ARM_BASE_POSITION
@@ -187,6 +190,13 @@ class World:
             cube_xmat=prop_xmat[1],
             cube_top_pos=site_pos[2],
             contacts=contacts)
+
+
+def _no_torque_sensors(physics):
+    del physics  # Unused.
+    raise ValueError("the JACO arm's joints_torque observable has no sensors to read: this world removes the "
+                     "arm's joint torque sensors, which no concept reads and which cost about 6% of every "
+                     "physics step (tasks/shared/world.py)")
 
 
 def _as_slice(indices: np.ndarray):

@@ -269,3 +269,10 @@ def test_the_world_has_no_sensors_and_steps_as_one_with_the_arms_torque_sensors(
         np.testing.assert_array_equal(physics['without'].data.qpos, physics['with'].data.qpos)
         np.testing.assert_array_equal(physics['without'].data.qvel, physics['with'].data.qvel)
     assert np.any(physics['with'].data.sensordata != 0)  # The sensors ran beside the same physics.
+
+
+def test_enabling_the_arms_torque_observable_says_its_sensors_are_gone():
+    task = tasks.make_task('orient')
+    task.observables['jaco_arm/joints_torque'].enabled = True
+    with pytest.raises(ValueError, match="removes the arm's joint torque sensors"):
+        composer.Environment(task).reset()
