@@ -37,4 +37,3 @@ class ActionCheck:
         bad = np.flatnonzero((action < self._low) | (action > self._high))
         raise ValueError(f'action entries {bad.tolist()} are outside the spec bounds '
                          f'[{spec.minimum[bad]}, {spec.maximum[bad]}]: {action[bad]}')
-
