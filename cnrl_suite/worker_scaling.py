@@ -40,17 +40,20 @@ def _timed_updates(agent, updates: int) -> Dict[str, float]:
     """Seconds over `updates` updates (after one untimed: compiling, building environments), and parts."""
     agent.update()
     start = time.perf_counter()
-    parts = dict(collect_seconds=0.0, learner_seconds=0.0, step_seconds=0.0)
+    parts = dict(collect_seconds=0.0, learner_seconds=0.0, environment_seconds=0.0, actor_seconds=0.0)
     for _ in range(updates):
         metrics = agent.update()
-        parts['collect_seconds'] += metrics['collect_seconds']
-        parts['learner_seconds'] += metrics['learner_seconds']
-        parts['step_seconds'] += metrics['environment_seconds'] + metrics['actor_seconds']
+        for name in parts:
+            parts[name] += metrics[name]
+    parts['step_seconds'] = parts['environment_seconds'] + parts['actor_seconds']
     seconds = time.perf_counter() - start
     steps = updates * agent.config.timesteps_per_batch
     return dict(samples_per_second=steps / seconds, learner_share=parts['learner_seconds'] / seconds,
+                # A step's microseconds in the environment (step and resets) and in the actor, on its worker.
+                environment_us_per_step=1e6 * parts['environment_seconds'] / steps,
+                actor_us_per_step=1e6 * parts['actor_seconds'] / steps,
                 # The collection's time beyond its slowest worker's stepping: pipes or Ray, per update.
-                transfer_seconds_per_update=(parts['collect_seconds'] - parts['step_seconds'] / agent.workers.num_workers)
+                transfer_seconds_per_update=(parts['collect_seconds'] - parts['step_seconds'] / agent.workers.num_processes)
                 / updates)
 
 
@@ -100,6 +103,54 @@ def backend_throughput(concept: str = 'lift', workers: int = 2, updates: int = 1
                 local_to_random=median['local']['samples_per_second'] / random_rate,
                 local_to_random_rounds=[l['samples_per_second'] / r
                                         for l, r in zip(measured['local'], random_rates)])
+
+
+def lockstep_throughput(concept: str = 'orient', workers: int = 2, envs_per_worker: int = 4, updates: int = 10,
+                        rounds: int = 3, batch: int = 1024) -> dict:
+    """TRPO samples/s with `workers` local processes of one environment each against as many processes of
+    `envs_per_worker` environments in lockstep (one policy forward pass a step for all of a worker's,
+    `agents.trpo.vector_rollout`), in alternating rounds of `updates` updates of `batch` steps on
+    `concept`'s task, and the task's random-action steps/s in as many processes in each round beside
+    them; the medians, their ratios and each round's ratios."""
+    kinds = (1, envs_per_worker)
+    measured = {k: [] for k in kinds}
+    random_rates = []
+    with futures.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context('spawn')) as pool:
+        for _ in range(rounds):
+            for k in kinds:
+                config = trpo_config.TRPOConfig(timesteps_per_batch=batch, envs_per_worker=k)
+                with trpo_agent.TRPO(_factory(concept), config, seed=0, num_workers=workers) as agent:
+                    measured[k].append(_timed_updates(agent, updates))
+            random_rates.append(random_action_rate(pool, concept, workers, max(1, updates * batch // workers)))
+    rate = lambda k: [m['samples_per_second'] for m in measured[k]]
+    median = {k: statistics.median(rate(k)) for k in kinds}
+    per_step = {str(k): {name: statistics.median(m[name] for m in measured[k])
+                         for name in ('environment_us_per_step', 'actor_us_per_step')} for k in kinds}
+    random_rate = statistics.median(random_rates)
+    return dict(concept=concept, workers=workers, envs_per_worker=envs_per_worker, batch=batch, updates=updates,
+                rounds=rounds, rounds_measured={str(k): measured[k] for k in kinds},
+                samples_per_second={str(k): median[k] for k in kinds}, per_step=per_step,
+                random_action_rates=random_rates, random_action_rate=random_rate,
+                lockstep_to_single=median[envs_per_worker] / median[1],
+                lockstep_to_single_rounds=[a / b for a, b in zip(rate(envs_per_worker), rate(1))],
+                to_random={str(k): median[k] / random_rate for k in kinds},
+                to_random_rounds={str(k): [a / r for a, r in zip(rate(k), random_rates)] for k in kinds})
+
+
+def format_lockstep(result: dict) -> str:
+    k = result['envs_per_worker']
+    lines = [f'TRPO on {result["concept"]}, {result["workers"]} worker processes, {result["updates"]} updates of '
+             f'{result["batch"]} steps x {result["rounds"]} alternating rounds (medians):']
+    for kind in ('1', str(k)):
+        each = ', '.join(f'{r:.2f}' for r in result['to_random_rounds'][kind])
+        lines.append(f'  {kind:>2} environment(s) per worker {result["samples_per_second"][kind]:7.0f} samples/s, '
+                     f'{result["to_random"][kind]:.3f} of random actions (each round: {each}); a step on its '
+                     f'worker: environment {result["per_step"][kind]["environment_us_per_step"]:.0f} us, '
+                     f'actor {result["per_step"][kind]["actor_us_per_step"]:.0f} us')
+    lines.append(f'  random actions in {result["workers"]} processes {result["random_action_rate"]:7.0f} steps/s')
+    lines.append(f'  {k} per worker / 1 per worker: {result["lockstep_to_single"]:.3f} (each round: '
+                 + ', '.join(f'{r:.2f}' for r in result['lockstep_to_single_rounds']) + ')')
+    return '\n'.join(lines)
 
 
 _PER_STEP = ('observations', 'actions', 'rewards', 'discounts', 'next_observations', 'ends', 'truncations',

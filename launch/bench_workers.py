@@ -12,6 +12,12 @@ at batches of 256 to 16384, the bytes sent and returned, and Ray's cost per acto
 TRPO agent on stand-in workers (threads that sleep for their share at the measured step time and return
 recorded steps) for each `--simulate` worker count at batches 1024, 4096 and 16384, beside the model.
 `--no-simulate` stops after the backends.
+
+With `--envs-per-worker K` it measures instead TRPO with `--workers` processes of K environments each,
+stepped in lockstep with one policy forward pass a step (`agents.trpo.vector_rollout`), against as many
+processes of one environment each, in alternating rounds, beside the task's random-action rate:
+
+  python -m launch.bench_workers --concept orient --workers 2 --envs-per-worker 4 --rounds 3
 """
 
 import argparse
@@ -30,6 +36,8 @@ def main(argv=None):
     parser.add_argument('--simulate', default='1,2,4,8,16,32,64,128,256', help='stand-in worker counts')
     parser.add_argument('--batches', default='1024,4096,16384', help='batch sizes of the simulation')
     parser.add_argument('--no-simulate', action='store_true')
+    parser.add_argument('--envs-per-worker', type=common.count, default=None, metavar='K',
+                        help='compare K lockstep environments per worker with one (no Ray, no simulation)')
     parser.add_argument('--ray-address', default=None, metavar='auto|HOST:PORT')
     parser.add_argument('--json', default=None, type=common.output_file)
     args = parser.parse_args(argv)
@@ -39,6 +47,13 @@ def main(argv=None):
     except argparse.ArgumentTypeError as e:
         parser.error(f'--simulate and --batches take integers separated by commas: {e}')
 
+    if args.envs_per_worker is not None:
+        lockstep = worker_scaling.lockstep_throughput(args.concept, args.workers, args.envs_per_worker,
+                                                      args.updates, args.rounds, args.batch)
+        print(worker_scaling.format_lockstep(lockstep))
+        if args.json:
+            common.write_json(args.json, dict(lockstep=lockstep))
+        return dict(lockstep=lockstep)
     backends = worker_scaling.backend_throughput(args.concept, args.workers, args.updates, args.rounds,
                                                  args.ray_address, args.batch)
     print(worker_scaling.format_backends(backends))

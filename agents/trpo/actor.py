@@ -86,12 +86,19 @@ class TRPOActor(core.Actor):
         """Unclipped action for a dm_env observation (flat float32, spec shape)."""
         obs = normalize_or_cast(observations_lib.flatten_observation(observation, self._keys),
                                 self._normalizer)
-        mean = self._policy.mean(obs)
+        return self.sample_around(self._policy.mean(obs))
+
+    def means(self, observations: np.ndarray) -> np.ndarray:
+        """The policy's means for K flat observations at once, (K, obs) -> (K, act): one forward pass
+        serves K environments (`agents.trpo.vector_rollout`)."""
+        return self._policy.mean(normalize_or_cast(observations, self._normalizer))
+
+    def sample_around(self, mean: np.ndarray) -> np.ndarray:
+        """An unclipped action for one state whose policy mean is `mean`, with this actor's noise."""
         if self._deterministic:
             action = mean
         else:
-            action = mean + self._policy.std * self._rng.standard_normal(mean.shape,
-                                                                          np.float32)
+            action = mean + self._policy.std * self._rng.standard_normal(mean.shape, np.float32)
         return action.reshape(self._action_spec.shape)
 
     def clip(self, action: np.ndarray) -> np.ndarray:

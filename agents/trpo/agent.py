@@ -46,18 +46,24 @@ def with_time_left(inputs: learning.LearnerInputs, steps: np.ndarray,
 
 def make_workers(env_factory: workers_lib.EnvFactory, seed: int, num_workers: int,
                  scale_actions: bool = False, backend: str = 'local',
-                 ray_address: Optional[str] = None) -> workers_lib.RolloutWorkers:
-    """`num_workers` rollout workers of `backend`: 'local' steps 0 or 1 environment in this process and
-    more in as many processes; 'ray' runs them as Ray actors (at least one)."""
+                 ray_address: Optional[str] = None, envs_per_worker: int = 1) -> workers_lib.RolloutWorkers:
+    """`num_workers` rollout workers of `backend`, each stepping `envs_per_worker` environments:
+    'local' steps 0 or 1 worker in this process and more in as many processes; 'ray' runs them as
+    Ray actors (at least one, one environment each)."""
     ray_runtime.check_backend(backend)
     if num_workers < 0:
         raise ValueError(f'`num_workers` must be >= 0, got {num_workers!r}')
     if backend == 'ray':
+        if envs_per_worker != 1:
+            raise ValueError(f'`envs_per_worker` {envs_per_worker} needs the local backend: Ray actors step '
+                             'one environment each')
         from agents.trpo import ray_workers  # pylint: disable=import-outside-toplevel
         return ray_workers.RayWorkers(env_factory, seed, max(num_workers, 1), scale_actions, ray_address)
     if num_workers <= 1:
-        return workers_lib.InProcessWorkers(env_factory, seed, scale_actions=scale_actions)
-    return workers_lib.LocalProcessWorkers(env_factory, seed, num_workers, scale_actions=scale_actions)
+        return workers_lib.InProcessWorkers(env_factory, seed, scale_actions=scale_actions,
+                                            envs_per_worker=envs_per_worker)
+    return workers_lib.LocalProcessWorkers(env_factory, seed, num_workers, scale_actions=scale_actions,
+                                           envs_per_worker=envs_per_worker)
 
 
 class TRPO(core.VariableSource, core.Saveable):
@@ -107,7 +113,7 @@ class TRPO(core.VariableSource, core.Saveable):
         if workers is None:
             num_workers = config.num_workers if num_workers is None else num_workers
             workers = make_workers(env_factory, seed, num_workers, config.scale_actions, backend,
-                                   ray_address)
+                                   ray_address, config.envs_per_worker)
         self.workers = workers
 
         self.num_steps = 0
@@ -265,6 +271,10 @@ class TRPO(core.VariableSource, core.Saveable):
         self.num_episodes = int(extra['num_episodes'])
         self.timing.update(extra.get('timing', {}))
         saved = extra.get('num_workers_saved')
+        if workers and saved is not None and stored.envs_per_worker != self.config.envs_per_worker:
+            raise checkpointing.CheckpointError(
+                path, f'the run stepped {stored.envs_per_worker} environments per worker, this agent '
+                f'{self.config.envs_per_worker}: resume with the same, or its batches differ')
         if workers and saved is not None:
             states = [{name[len(f'workers/{i}/'):]: value for name, value in checkpoint.arrays.items()
                        if name.startswith(f'workers/{i}/')} for i in range(saved)]

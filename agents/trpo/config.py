@@ -64,6 +64,9 @@ class TRPOConfig:
     normalize_observations: bool = True
     # Rollout worker processes; 0 or 1 steps the environment in this process.
     num_workers: int = dataclasses.field(default_factory=lambda: os.cpu_count() or 1)
+    # Environments each worker steps in lockstep, their policy means from one forward pass
+    # (`agents.trpo.vector_rollout`); num_workers * envs_per_worker environments in all. Baselines: 1.
+    envs_per_worker: int = 1
 
     FIELD_BOUNDS = dict(
         max_kl=configs.POSITIVE, discount=configs.UNIT_INTERVAL, gae_lambda=configs.UNIT_INTERVAL,
@@ -72,7 +75,8 @@ class TRPOConfig:
         line_search_kl_factor=configs.POSITIVE, entropy_coeff=configs.NON_NEGATIVE,
         value_learning_rate=configs.POSITIVE, value_epochs=configs.COUNT, value_minibatch_size=configs.COUNT,
         initial_log_std=configs.between(-20.0, 2.0), value_time_limit=configs.at_least(0),
-        hidden_sizes=configs.COUNT, num_workers=configs.at_least(0))
+        hidden_sizes=configs.COUNT, num_workers=configs.at_least(0),
+        envs_per_worker=configs.COUNT)
 
     def __post_init__(self):
         configs.check_fields(self)

@@ -72,6 +72,31 @@ def worker_seeds(seed: int, index: int, generation: int = 0):
     return int(env_seed), int(actor_seed)
 
 
+class Segment:
+    """One rollout's steps of a batch while they are collected (`Rollout.begin_segment` to `end_segment`)."""
+
+    def __init__(self, num_steps: int, observation_size: int, action_size: int):
+        self.filled = 0
+        self.observation: Optional[np.ndarray] = None  # The state the next step acts in, flat.
+        self.observations = np.empty((num_steps, observation_size), np.float32)
+        self.next_observations = np.empty_like(self.observations)
+        self.actions = np.empty((num_steps, action_size), np.float32)
+        self.rewards = np.empty(num_steps, np.float32)
+        self.discounts = np.empty(num_steps, np.float32)
+        self.ends = np.zeros(num_steps, bool)
+        self.truncations = np.zeros(num_steps, bool)
+        self.terminations = np.zeros(num_steps, bool)
+        self.steps = np.empty(num_steps, np.int64)
+        self.episode_returns: List[float] = []
+        self.episode_lengths: List[int] = []
+        self.environment_seconds = 0.0
+        self.actor_seconds = 0.0
+
+    @property
+    def full(self) -> bool:
+        return self.filled == len(self.rewards)
+
+
 class Rollout:
     """One environment and one numpy actor; the unit every worker kind runs."""
 
@@ -83,6 +108,7 @@ class Rollout:
         self._observation_spec = self._env.observation_spec()
         self._action_spec = self._env.action_spec()
         self._keys = observations_lib.observation_keys(self._observation_spec)
+        self._observation_size = observations_lib.observation_size(self._observation_spec)
         self._actor: Optional[trpo_actor.TRPOActor] = None
         self._actor_rng_state = None  # Restored before the actor exists: applied when it is made.
         self._timestep: Optional[dm_env.TimeStep] = None
@@ -153,6 +179,24 @@ class Rollout:
                 normalizer: Optional[running_stats.NormalizerParams],
                 num_steps: int) -> Batch:
         """Steps the environment `num_steps` times with the given policy."""
+        segment = self.begin_segment(policy_params, normalizer, num_steps)
+        for _ in range(num_steps):
+            t = time.perf_counter()
+            raw_action = self._actor.sample(segment.observation)
+            segment.actor_seconds += time.perf_counter() - t
+            self.step(segment, raw_action)
+        return self.end_segment(segment)
+
+    @property
+    def actor(self) -> Optional[trpo_actor.TRPOActor]:
+        """The numpy actor, made at the first segment; None before it."""
+        return self._actor
+
+    def begin_segment(self, policy_params: Mapping[str, Any],
+                      normalizer: Optional[running_stats.NormalizerParams],
+                      num_steps: int) -> Segment:
+        """A segment of `num_steps` steps to fill with `step`, acting with these variables; the
+        environment is reset if no episode runs. `collect` is begin, `num_steps` steps, end."""
         if self._actor is None:
             self._actor = trpo_actor.TRPOActor(policy_params, normalizer,
                                                self._observation_spec, self._action_spec,
@@ -162,63 +206,62 @@ class Rollout:
                 self._actor.rng.bit_generator.state = self._actor_rng_state
         else:
             self._actor.set_variables(policy_params, normalizer)
-        env_seconds = actor_seconds = 0.0
+        segment = Segment(num_steps, self._observation_size, int(np.prod(self._action_spec.shape)))
         if self._timestep is None:
             t = time.perf_counter()
             self._timestep = self._reset()
-            env_seconds += time.perf_counter() - t
+            segment.environment_seconds += time.perf_counter() - t
+        segment.observation = self._flatten(self._timestep.observation)
+        return segment
 
-        flatten = lambda o: observations_lib.flatten_observation(o, self._keys)
-        obs = flatten(self._timestep.observation)
-        observations = np.empty((num_steps, obs.size), np.float32)
-        next_observations = np.empty_like(observations)
-        actions = np.empty((num_steps, int(np.prod(self._action_spec.shape))), np.float32)
-        rewards = np.empty(num_steps, np.float32)
-        discounts = np.empty(num_steps, np.float32)
-        ends = np.zeros(num_steps, bool)
-        truncations = np.zeros(num_steps, bool)
-        terminations = np.zeros(num_steps, bool)
-        steps = np.empty(num_steps, np.int64)
-        episode_returns, episode_lengths = [], []
+    def _flatten(self, observation) -> np.ndarray:
+        return observations_lib.flatten_observation(observation, self._keys)
 
-        for i in range(num_steps):
+    def step(self, segment: Segment, raw_action: np.ndarray) -> None:
+        """Takes the policy's unclipped sample `raw_action` in the environment and records the step;
+        an episode that ends is reset, and `segment.observation` is the next state acted in."""
+        i = segment.filled
+        t = time.perf_counter()
+        action = self._actor.clip(raw_action)
+        timestep = self._env.step(action)
+        segment.environment_seconds += time.perf_counter() - t
+        self._episode_actions.append(action)
+
+        next_obs = self._flatten(timestep.observation)
+        segment.observations[i] = segment.observation
+        segment.steps[i] = self._episode_length
+        segment.actions[i] = raw_action.ravel()
+        segment.rewards[i] = timestep.reward
+        segment.discounts[i] = timestep.discount
+        segment.next_observations[i] = next_obs
+        self._episode_return += float(timestep.reward)
+        self._episode_length += 1
+        if timestep.last():
+            segment.ends[i] = True
+            segment.terminations[i] = timestep.discount == 0
+            segment.truncations[i] = not segment.terminations[i]
+            segment.episode_returns.append(self._episode_return)
+            segment.episode_lengths.append(self._episode_length)
+            self._episode_return, self._episode_length = 0.0, 0
             t = time.perf_counter()
-            raw_action = self._actor.sample(obs)
-            actor_seconds += time.perf_counter() - t
-            t = time.perf_counter()
-            action = self._actor.clip(raw_action)
-            timestep = self._env.step(action)
-            env_seconds += time.perf_counter() - t
-            self._episode_actions.append(action)
+            timestep = self._reset()
+            segment.environment_seconds += time.perf_counter() - t
+            next_obs = self._flatten(timestep.observation)
+        self._timestep = timestep
+        segment.observation = next_obs
+        segment.filled += 1
 
-            next_obs = flatten(timestep.observation)
-            observations[i] = obs
-            steps[i] = self._episode_length
-            actions[i] = raw_action.ravel()
-            rewards[i] = timestep.reward
-            discounts[i] = timestep.discount
-            next_observations[i] = next_obs
-            self._episode_return += float(timestep.reward)
-            self._episode_length += 1
-            if timestep.last():
-                ends[i] = True
-                terminations[i] = timestep.discount == 0
-                truncations[i] = not terminations[i]
-                episode_returns.append(self._episode_return)
-                episode_lengths.append(self._episode_length)
-                self._episode_return, self._episode_length = 0.0, 0
-                t = time.perf_counter()
-                timestep = self._reset()
-                env_seconds += time.perf_counter() - t
-                next_obs = flatten(timestep.observation)
-            self._timestep = timestep
-            obs = next_obs
-        ends[-1] = True  # Segment end: bootstrap from next_observations[-1].
-
-        return Batch(observations, actions, rewards, discounts, next_observations, ends,
-                     truncations, terminations, steps, np.asarray(episode_returns, np.float64),
-                     np.asarray(episode_lengths, np.int64), np.zeros(0, np.int64), env_seconds,
-                     actor_seconds)
+    @staticmethod
+    def end_segment(segment: Segment) -> Batch:
+        """The filled segment as a `Batch`, its last step marked as an end."""
+        if not segment.full:
+            raise RuntimeError(f'the segment holds {segment.filled} of its {len(segment.rewards)} steps')
+        segment.ends[-1] = True  # Segment end: bootstrap from next_observations[-1].
+        return Batch(segment.observations, segment.actions, segment.rewards, segment.discounts,
+                     segment.next_observations, segment.ends, segment.truncations, segment.terminations,
+                     segment.steps, np.asarray(segment.episode_returns, np.float64),
+                     np.asarray(segment.episode_lengths, np.int64), np.zeros(0, np.int64),
+                     segment.environment_seconds, segment.actor_seconds)
 
     def close(self) -> None:
         self._env.close()
@@ -230,7 +273,12 @@ class RolloutWorkers(abc.ABC):
     @property
     @abc.abstractmethod
     def num_workers(self) -> int:
-        """Number of environments stepped in parallel."""
+        """Environments these workers step, each with its own seeds and saved `Rollout.state`."""
+
+    @property
+    def num_processes(self) -> int:
+        """Workers that step at the same time (processes, actors); `num_workers` environments share them."""
+        return self.num_workers
 
     @abc.abstractmethod
     def collect(self, policy_params: Mapping[str, Any],
@@ -262,21 +310,61 @@ class RolloutWorkers(abc.ABC):
         self.close()
 
 
-class InProcessWorkers(RolloutWorkers):
-    """`num_envs` environments stepped one after another in this process.
+def make_rollout(env_factory: EnvFactory, seed: int, worker: int, scale_actions: bool = False,
+                 envs_per_worker: int = 1):
+    """Worker `worker`'s rollout: its environment (`Rollout`), or with `envs_per_worker` K > 1 the K
+    environments worker * K to worker * K + K - 1 stepped in lockstep (`vector_rollout.VectorRollout`)."""
+    if envs_per_worker < 1:
+        raise ValueError(f'`envs_per_worker` must be >= 1, got {envs_per_worker!r}')
+    if envs_per_worker == 1:
+        return Rollout(env_factory, seed, worker, scale_actions)
+    from agents.trpo import vector_rollout  # pylint: disable=import-outside-toplevel  (it builds on Rollout)
+    first = worker * envs_per_worker
+    return vector_rollout.VectorRollout(env_factory, seed, range(first, first + envs_per_worker), scale_actions)
 
-    Produces the same batches as `LocalProcessWorkers` with as many workers and the
-    same seed; used for tests and single-core runs.
+
+def rollout_states(rollout) -> List[Dict[str, np.ndarray]]:
+    """A worker's rollout's states, one per environment."""
+    states = rollout.state()
+    return states if isinstance(states, list) else [states]
+
+
+def restore_rollout(rollout, states: Sequence[Mapping[str, np.ndarray]]) -> None:
+    """Restores what `rollout_states` returned."""
+    if isinstance(rollout, Rollout):
+        rollout.restore(states[0])
+    else:
+        rollout.restore(states)
+
+
+class InProcessWorkers(RolloutWorkers):
+    """`num_envs` workers stepped one after another in this process, each with `envs_per_worker`
+    environments in lockstep (`make_rollout`).
+
+    Produces the same batches as `LocalProcessWorkers` with as many workers, environments per worker
+    and the same seed; used for tests and single-core runs.
     """
 
-    def __init__(self, env_factory: EnvFactory, seed: int, num_envs: int = 1, scale_actions: bool = False):
+    def __init__(self, env_factory: EnvFactory, seed: int, num_envs: int = 1, scale_actions: bool = False,
+                 envs_per_worker: int = 1):
         if num_envs < 1:
             raise ValueError(f'`num_envs` must be >= 1, got {num_envs!r}')
-        self._rollouts = [Rollout(env_factory, seed, i, scale_actions) for i in range(num_envs)]
+        self._envs_per_worker = envs_per_worker
+        self._rollouts = []
+        try:
+            for i in range(num_envs):
+                self._rollouts.append(make_rollout(env_factory, seed, i, scale_actions, envs_per_worker))
+        except BaseException:
+            self.close()
+            raise
 
     @property
     def num_workers(self) -> int:
-        return len(self._rollouts)
+        return len(self._rollouts) * self._envs_per_worker
+
+    @property
+    def num_processes(self) -> int:
+        return 1
 
     def collect(self, policy_params, normalizer, num_steps):
         shares = split_steps(num_steps, len(self._rollouts))
@@ -284,12 +372,13 @@ class InProcessWorkers(RolloutWorkers):
                             for r, n in zip(self._rollouts, shares)])
 
     def state(self):
-        return [r.state() for r in self._rollouts]
+        return [state for r in self._rollouts for state in rollout_states(r)]
 
     def restore(self, states):
         self._check_count(states)
-        for rollout, state in zip(self._rollouts, states):
-            rollout.restore(state)
+        k = self._envs_per_worker
+        for i, rollout in enumerate(self._rollouts):
+            restore_rollout(rollout, states[i * k:(i + 1) * k])
 
     def close(self):
         for rollout in self._rollouts:
@@ -297,10 +386,11 @@ class InProcessWorkers(RolloutWorkers):
         self._rollouts = []
 
 
-def _worker_main(conn, env_factory: EnvFactory, seed: int, index: int, scale_actions: bool) -> None:
+def _worker_main(conn, env_factory: EnvFactory, seed: int, index: int, scale_actions: bool,
+                 envs_per_worker: int = 1) -> None:
     """Serves ('collect', args) / ('close', None) requests over a pipe."""
     try:
-        rollout = Rollout(env_factory, seed, index, scale_actions)
+        rollout = make_rollout(env_factory, seed, index, scale_actions, envs_per_worker)
         conn.send(('ready', None))
     except Exception:  # pylint: disable=broad-except
         conn.send(('error', traceback.format_exc()))
@@ -314,9 +404,9 @@ def _worker_main(conn, env_factory: EnvFactory, seed: int, index: int, scale_act
             break
         try:
             if command == 'state':
-                conn.send(('ok', rollout.state()))
+                conn.send(('ok', rollout_states(rollout)))
             elif command == 'restore':
-                conn.send(('ok', rollout.restore(payload)))
+                conn.send(('ok', restore_rollout(rollout, payload)))
             else:
                 conn.send(('ok', rollout.collect(*payload)))
         except Exception:  # pylint: disable=broad-except
@@ -326,7 +416,8 @@ def _worker_main(conn, env_factory: EnvFactory, seed: int, index: int, scale_act
 
 
 class LocalProcessWorkers(RolloutWorkers):
-    """One process per worker, each owning an environment, talking over pipes.
+    """One process per worker, each owning an environment (or `envs_per_worker` environments stepped
+    in lockstep, `make_rollout`), talking over pipes.
 
     Uses a 'spawn' (default) or 'forkserver' context: forking a process that has
     initialized jax's thread pools is unsafe. `env_factory` must be picklable
@@ -334,18 +425,21 @@ class LocalProcessWorkers(RolloutWorkers):
     """
 
     def __init__(self, env_factory: EnvFactory, seed: int, num_workers: int,
-                 start_method: str = 'spawn', scale_actions: bool = False):
+                 start_method: str = 'spawn', scale_actions: bool = False, envs_per_worker: int = 1):
         if num_workers < 1:
             raise ValueError(f'`num_workers` must be >= 1, got {num_workers!r}')
         if start_method not in ('spawn', 'forkserver'):
             raise ValueError(f"`start_method` must be 'spawn' or 'forkserver', got "
                              f'{start_method!r}')
+        if envs_per_worker < 1:
+            raise ValueError(f'`envs_per_worker` must be >= 1, got {envs_per_worker!r}')
+        self._envs_per_worker = envs_per_worker
         context = multiprocessing.get_context(start_method)
         self._conns, self._processes = [], []
         for i in range(num_workers):
             parent_conn, child_conn = context.Pipe()
             process = context.Process(target=_worker_main,
-                                      args=(child_conn, env_factory, seed, i, scale_actions),
+                                      args=(child_conn, env_factory, seed, i, scale_actions, envs_per_worker),
                                       daemon=True)
             process.start()
             child_conn.close()
@@ -360,6 +454,10 @@ class LocalProcessWorkers(RolloutWorkers):
 
     @property
     def num_workers(self) -> int:
+        return len(self._conns) * self._envs_per_worker
+
+    @property
+    def num_processes(self) -> int:
         return len(self._conns)
 
     def _receive(self, index: int):
@@ -377,11 +475,13 @@ class LocalProcessWorkers(RolloutWorkers):
         return concatenate(self._ask([('collect', (policy_params, normalizer, share)) for share in shares]))
 
     def state(self):
-        return self._ask([('state', None)] * len(self._conns))
+        return [state for states in self._ask([('state', None)] * len(self._conns)) for state in states]
 
     def restore(self, states):
         self._check_count(states)
-        self._ask([('restore', dict(state)) for state in states])
+        k = self._envs_per_worker
+        self._ask([('restore', [dict(state) for state in states[i * k:(i + 1) * k]])
+                   for i in range(len(self._conns))])
 
     def _ask(self, requests):
         """Sends each worker its request, then gathers every answer before raising any error."""

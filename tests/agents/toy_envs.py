@@ -1,5 +1,7 @@
 """Small dm_env environments for agent tests (module level, so workers can pickle them)."""
 
+import json
+
 import numpy as np
 import dm_env
 from dm_env import specs
@@ -173,3 +175,18 @@ class DyingPointReach(PointReach):
             import os  # pylint: disable=import-outside-toplevel
             os._exit(1)  # pylint: disable=protected-access
         return super().step(action)
+
+
+class ReplayablePointReach(PointReach):
+    """A PointReach that saves what its next reset draws from (`episode_start_state`), as the tasks'
+    environments do, so that a rollout saved mid-episode replays that episode on restore."""
+
+    def episode_start_state(self):
+        return {'rng': np.array(json.dumps(self._rng.bit_generator.state))}
+
+    def set_episode_start_state(self, arrays):
+        self._rng.bit_generator.state = json.loads(str(arrays['rng']))
+
+    def step(self, action):
+        # Replayed actions come back as float64; the dynamics see the float32 the policy took.
+        return super().step(np.asarray(action, np.float32))

@@ -1,6 +1,7 @@
 """The throughput model of rollout workers, the stand-in workers it is simulated with, and the benchmark."""
 
 from concurrent import futures
+import json
 
 import numpy as np
 import pytest
@@ -72,3 +73,20 @@ def test_the_random_action_rate_is_the_total_over_the_slowest_worker(monkeypatch
         rate = worker_scaling.random_action_rate(pool, 'orient', 2, 100)
     assert rate == 50.0  # 200 steps over the slower worker's 4 s.
     assert sorted(calls) == [('orient', 100, 0), ('orient', 100, 1)]
+
+
+def test_the_lockstep_benchmark_compares_k_environments_per_worker_with_one(tmp_path, capsys):
+    from launch import bench_workers  # pylint: disable=import-outside-toplevel
+    out = tmp_path / 'lockstep.json'
+    figures = bench_workers.main(['--concept', 'orient', '--workers', '1', '--envs-per-worker', '2', '--batch',
+                                  '64', '--updates', '1', '--rounds', '1', '--json', str(out)])
+    printed = capsys.readouterr().out
+    assert '2 per worker / 1 per worker:' in printed and 'ray' not in printed
+    lockstep = figures['lockstep']
+    assert set(lockstep['samples_per_second']) == {'1', '2'} and set(lockstep['per_step']) == {'1', '2'}
+    assert lockstep['lockstep_to_single'] == pytest.approx(
+        lockstep['samples_per_second']['2'] / lockstep['samples_per_second']['1'])
+    assert lockstep['to_random']['2'] == pytest.approx(
+        lockstep['samples_per_second']['2'] / lockstep['random_action_rate'])
+    assert all(lockstep['per_step'][k]['environment_us_per_step'] > 0 for k in ('1', '2'))
+    assert json.loads(out.read_text())['lockstep']['envs_per_worker'] == 2

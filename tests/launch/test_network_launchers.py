@@ -3,6 +3,7 @@ resume included."""
 
 import json
 import os
+import shutil
 import signal
 import statistics
 import subprocess
@@ -24,9 +25,9 @@ def _command(*args):
     return [sys.executable, '-m', *args]
 
 
-def _run(*args):
+def _run(*args, env=None):
     return subprocess.run(_command(*args), cwd=_REPO, check=True, capture_output=True, text=True,
-                          timeout=600)
+                          timeout=600, env=env)
 
 
 def test_evaluate_writes_the_summary(tmp_path):
@@ -64,21 +65,30 @@ def test_bench_recording_reports_each_configuration_against_the_loop_alone(tmp_p
 
 
 def test_record_replays_a_failed_episode_that_evaluate_lists(tmp_path):
-    # The learned network's second episode at seed 45 fails here: Lift tips the prism 29 degrees, past
-    # Grasp's 15, and no child of the root may start (the scripted network failed in none of the first 4
-    # episodes at 400 seeds).
+    # A copy of the shipped weights whose Orient may start only within 1 mm of its goal (`d_max`): after
+    # Staging-1 no child of Grasp may start, so the episode fails the same way on every machine (a failure
+    # of the shipped network moves with the machine's floating point).
+    weights = tmp_path / 'weights'
+    shutil.copytree(os.path.join(_REPO, 'assets', 'weights'), weights)
+    orient = json.loads((weights / 'orient.json').read_text())
+    orient['overrides']['d_max'] = 0.001
+    (weights / 'orient.json').write_text(json.dumps(orient))
+    env = dict(os.environ, CNRL_WEIGHTS_DIR=str(weights))
     out = tmp_path / 'eval.json'
     result = _run('launch.evaluate', '--network', 'multilevel', '--concepts', 'learned', '--episodes', '2',
-                  '--seed', '45', '--json', str(out), '--no-progress')
-    failed = json.loads(out.read_text())['failed_episodes']
-    assert [f['episode'] for f in failed] == [1]
-    assert failed[0]['ended'][-1][:2] == ['grasp_and_stack', failed[0]['outcome']]
-    assert failed[0]['ended'][-1][3].startswith('staging_1: prism_tipped: tilt ')  # What each child met.
-    assert f'1 ({failed[0]["cause"]})' in result.stdout
+                  '--seed', '45', '--json', str(out), '--no-progress', env=env)
+    failed = {f['episode']: f for f in json.loads(out.read_text())['failed_episodes']}
+    assert 1 in failed, failed
+    episode = failed[1]
+    assert (episode['outcome'], episode['cause']) == ('no_valid_child', 'no control concept failed')
+    assert [e[:2] for e in episode['ended']] == [['staging_1', 'success'], ['grasp_and_stack', 'no_valid_child']]
+    # What each child met.
+    assert episode['ended'][-1][3].startswith('staging_1: already at its goal; grasp: no child may start; ')
+    assert f'1 ({episode["cause"]})' in result.stdout
     recording = tmp_path / 'failed.rrd'
     replay = _run('launch.record', '--network', 'multilevel', '--concepts', 'learned', '--seed', '45',
-                  '--episode', '1', '--out', str(recording))
-    assert f'episode 1: {failed[0]["outcome"]} in {failed[0]["env_steps"]} steps' in replay.stdout
+                  '--episode', '1', '--out', str(recording), env=env)
+    assert f'episode 1: {episode["outcome"]} in {episode["env_steps"]} steps' in replay.stdout
     assert recording.stat().st_size > 10_000
 
 
