@@ -52,7 +52,8 @@ def _timed_updates(agent, updates: int) -> Dict[str, float]:
                 # A step's microseconds in the environment (step and resets) and in the actor, on its worker.
                 environment_us_per_step=1e6 * parts['environment_seconds'] / steps,
                 actor_us_per_step=1e6 * parts['actor_seconds'] / steps,
-                # The collection's time beyond its slowest worker's stepping: pipes or Ray, per update.
+                # The collection's time beyond its workers' mean stepping, per update: pipes or Ray, and
+                # waiting for the worker that stepped longest.
                 transfer_seconds_per_update=(parts['collect_seconds'] - parts['step_seconds'] / agent.workers.num_processes)
                 / updates)
 
@@ -314,7 +315,7 @@ def format_backends(result: dict) -> str:
     for backend in ('local', 'ray'):
         m = result['median'][backend]
         lines.append(f'  {backend:5s} {m["samples_per_second"]:7.0f} samples/s, learner {100 * m["learner_share"]:4.1f}% '
-                     f'of wall time, transfer {1000 * m["transfer_seconds_per_update"]:5.1f} ms per update')
+                     f'of wall time, transfer and wait {1000 * m["transfer_seconds_per_update"]:5.1f} ms per update')
     lines.append(f'  ray / local: {result["ray_to_local"]:.3f} (each round: '
                  + ', '.join(f'{r:.2f}' for r in result['round_ratios']) + ')')
     lines.append(f'  random actions in {result["workers"]} processes {result["random_action_rate"]:7.0f} steps/s; '
