@@ -324,17 +324,13 @@ def make_rollout(env_factory: EnvFactory, seed: int, worker: int, scale_actions:
 
 
 def rollout_states(rollout) -> List[Dict[str, np.ndarray]]:
-    """A worker's rollout's states, one per environment."""
-    states = rollout.state()
-    return states if isinstance(states, list) else [states]
+    """A worker's rollout's states, one per environment (a `VectorRollout` already lists its own)."""
+    return [rollout.state()] if isinstance(rollout, Rollout) else rollout.state()
 
 
 def restore_rollout(rollout, states: Sequence[Mapping[str, np.ndarray]]) -> None:
     """Restores what `rollout_states` returned."""
-    if isinstance(rollout, Rollout):
-        rollout.restore(states[0])
-    else:
-        rollout.restore(states)
+    rollout.restore(states[0] if isinstance(rollout, Rollout) else states)
 
 
 class InProcessWorkers(RolloutWorkers):

@@ -78,6 +78,7 @@ def test_record_replays_a_failed_episode_that_evaluate_lists(tmp_path):
     result = _run('launch.evaluate', '--network', 'multilevel', '--concepts', 'learned', '--episodes', '2',
                   '--seed', '45', '--json', str(out), '--no-progress', env=env)
     failed = {f['episode']: f for f in json.loads(out.read_text())['failed_episodes']}
+    # Episode 0 reaches the learned Lift, whose outcome moves with the machine: only episode 1 is checked.
     assert 1 in failed, failed
     episode = failed[1]
     assert (episode['outcome'], episode['cause']) == ('no_valid_child', 'no control concept failed')
