@@ -73,8 +73,10 @@ class HandoffStarts:
         self._loop = None  # Built at the first hand-off, in the process that steps the task.
         self.network_steps = 0  # Environment steps the network took before its hand-offs.
         self.episodes_without_start = 0  # Network episodes that ended before the concept started.
+        self.steps_before_start = 0  # The network's steps before the current episode's start (0: the task's own).
 
     def __call__(self, physics, world, poser, random_state):
+        self.steps_before_start = 0
         if self.handoffs.share < 1.0 and random_state.uniform() >= self.handoffs.share:
             self._parametric(physics, world, poser, random_state)
             return
@@ -90,6 +92,7 @@ class HandoffStarts:
             ended = loop.advance(until_started=self.handoffs.concept)
             self.network_steps += loop.env_steps - start_steps
             if ended == 'started':
+                self.steps_before_start = loop.env_steps - start_steps
                 return recorded_starts.physics_state(loop.environment.physics)
             self.episodes_without_start += 1
         raise RuntimeError(f'the {self.handoffs.network} network did not start {self.handoffs.concept!r} in '

@@ -32,7 +32,10 @@ buffer, emptied when a run resumes.
 two-level network over learned concepts (fixed rules, masks) starts the concept, run afresh at each
 reset (`cnrl_suite.handoff_starts`): the concept trains inside the network with every other concept
 frozen, those of `--handoff-weights DIR` (default the shipped weights; `launch.ship_weights --dest DIR`
-fills one), e.g. `--concept stack --init-from assets/weights/stack.npz --network-handoffs 1.0`.
+fills one), e.g. `--concept stack --init-from assets/weights/stack.npz --network-handoffs 1.0`;
+`--handoff-concepts mixed` takes the scripted Orient, Lift or Stack where DIR has no weights.
+`--successor-bonus B` adds B to the reward of a successful end from which that network, run on,
+completes the full task within its step limit (`cnrl_suite.successor_bonus`).
 """
 
 import argparse
@@ -43,6 +46,7 @@ import sys
 from agents import checkpointing
 from agents.trpo import agent as trpo_agent
 from agents.trpo import config as trpo_config
+from cnrl_suite import library
 from cnrl_suite import training
 from cnrl_suite.training import concept as concept_training
 from launch import common
@@ -74,6 +78,10 @@ def _parser() -> argparse.ArgumentParser:
                         help="share of resets that start where the network starts the concept (default 0)")
     parser.add_argument('--handoff-weights', default=None, type=common.existing_folder, metavar='DIR',
                         help='the learned concepts of that network (default: the shipped weights)')
+    parser.add_argument('--handoff-concepts', default='learned', choices=library.CONCEPT_SOURCES,
+                        help="where that network's Orient, Lift and Stack come from (default: learned)")
+    parser.add_argument('--successor-bonus', type=float, default=0.0, metavar='B',
+                        help='reward at a success from which that network completes the task (default 0)')
     parser.add_argument('--no-progress', action='store_true')
     return parser
 
@@ -85,7 +93,8 @@ def _configs(args):
         workers=args.workers, backend=args.backend, ray_address=args.ray_address, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
         target_success=args.target_success, init_from=args.init_from,
         replay_failed_starts=args.replay_failed_starts, network_handoffs=args.network_handoffs,
-        handoff_weights=args.handoff_weights)
+        handoff_weights=args.handoff_weights, handoff_concepts=args.handoff_concepts,
+        successor_bonus=args.successor_bonus)
     trpo_overrides = common.parse_overrides(args.trpo, '--trpo')
     if args.init_from:
         return config, dataclasses.replace(trpo_agent.TRPO.checkpoint_config(args.init_from), **trpo_overrides)

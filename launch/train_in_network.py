@@ -1,16 +1,17 @@
 """Fine-tunes each concept in turn inside the network, keeping it only where the network does better.
 
   python -m launch.train_in_network --out runs/in-network [--concepts stack,lift,orient] [--rounds 2] \
-      [--steps 300000] [--network-episodes 1000] [--network-seed 3000] [--seed 0]
+      [--steps 300000] [--network-episodes 1000] [--network-seed 3000] [--successor-bonus B] [--seed 0]
 
 Each step trains one concept with TRPO from its current weights on the two-level network's live
 hand-offs (`train_concept --network-handoffs`: every other concept frozen), ships it into a candidate
 copy of the weights and evaluates the network (fixed rules, masks) on `--network-episodes` episodes at
 `--network-seed`; the candidate is kept only if it succeeds in more. A round that keeps no concept ends
-the run. OUT gets `weights/` (the kept weights: `CNRL_WEIGHTS_DIR=OUT/weights` runs any launcher on
-them), `runs/`, `candidates/` and `in_network.json` (every step's network evaluation and whether it
-was kept); started again with the same OUT, a run skips its finished steps and resumes the running one
-(`cnrl_suite.training.in_network`).
+the run. With `--successor-bonus B` a concept's successful end earns B more where the network, run on
+from it, completes the full task (`cnrl_suite.successor_bonus`). OUT gets `weights/` (the kept
+weights: `CNRL_WEIGHTS_DIR=OUT/weights` runs any launcher on them), `runs/`, `candidates/` and
+`in_network.json` (every step's network evaluation and whether it was kept); started again with the
+same OUT, a run skips its finished steps and resumes the running one (`cnrl_suite.training.in_network`).
 """
 
 import argparse
@@ -39,6 +40,8 @@ def main(argv=None):
     parser.add_argument('--network-seed', type=common.seed, default=defaults.network_seed)
     parser.add_argument('--ship-episodes', type=common.count, default=defaults.ship_episodes)
     parser.add_argument('--start-weights', type=common.existing_folder, default=defaults.start_weights)
+    parser.add_argument('--successor-bonus', type=float, default=defaults.successor_bonus,
+                        help='reward at a success from which the network completes the task (default 0)')
     parser.add_argument('--workers', type=common.non_negative, default=None, help='rollout workers (default: cores)')
     parser.add_argument('--seed', type=common.seed, default=0)
     parser.add_argument('--no-progress', action='store_true')
@@ -48,7 +51,7 @@ def main(argv=None):
             concepts=args.concepts, rounds=args.rounds, steps=args.steps, handoff_share=args.handoff_share,
             eval_every=args.eval_every, eval_episodes=args.eval_episodes, network_episodes=args.network_episodes,
             network_seed=args.network_seed, ship_episodes=args.ship_episodes, start_weights=args.start_weights,
-            workers=args.workers)
+            workers=args.workers, successor_bonus=args.successor_bonus)
         state = in_network.InNetworkTraining(args.out, config, args.seed).run(progress_bar=not args.no_progress)
     except ValueError as e:
         parser.error(str(e))

@@ -27,6 +27,7 @@ from cnrl_suite import handoff_starts
 from cnrl_suite import learned
 from cnrl_suite import progress as progress_bars
 from cnrl_suite import seeding
+from cnrl_suite import successor_bonus as successor_bonus_module
 from cnrl_suite.training import runs
 import tasks
 from tasks.shared import configs
@@ -61,16 +62,24 @@ class ConceptTrainingConfig:
     init_from: Optional[str] = None
     # Share of training resets that replay a start whose episode failed (`tasks.shared.start_replay`).
     replay_failed_starts: float = 0.0
-    # Share of resets, training and evaluation, that start where the two-level network over learned
-    # concepts starts this one, made afresh (`cnrl_suite.handoff_starts`); 0: the task's own starts.
+    # Share of resets, training and evaluation, that start where the two-level network starts this
+    # concept, made afresh (`cnrl_suite.handoff_starts`); 0: the task's own starts.
     network_handoffs: float = 0.0
     # The learned concepts of that network (None: the shipped weights, `learned.WEIGHTS_DIR`).
     handoff_weights: Optional[str] = None
+    # Where that network's Orient, Lift and Stack come from (`library.CONCEPT_SOURCES`): 'learned',
+    # 'mixed' (learned where handoff_weights has them, scripted elsewhere) or 'scripted'.
+    handoff_concepts: str = 'learned'
+    # Reward added at a successful end of a training episode when that network, run on from there,
+    # completes the full task within its step limit (`cnrl_suite.successor_bonus`); 0: none. Our
+    # choice, after Adversarial Skill Chaining; it needs network_handoffs.
+    successor_bonus: float = 0.0
 
     FIELD_BOUNDS = dict(
         concept=configs.one_of(*TRAINABLE), steps=configs.COUNT, workers=configs.at_least(0),
         eval_every=configs.COUNT, eval_episodes=configs.COUNT, target_success=configs.UNIT_INTERVAL,
-        replay_failed_starts=configs.Bound(0.0, 1.0, high_open=True), network_handoffs=configs.UNIT_INTERVAL)
+        replay_failed_starts=configs.Bound(0.0, 1.0, high_open=True), network_handoffs=configs.UNIT_INTERVAL,
+        successor_bonus=configs.NON_NEGATIVE)
 
     def __post_init__(self):
         configs.check_fields(self)
@@ -80,21 +89,29 @@ class ConceptTrainingConfig:
             self.handoffs()  # Checks the hand-offs' own fields: which concepts a network hands over.
         except ValueError as e:
             raise ValueError(f'network hand-offs start a concept of the network: {e}') from None
-        if self.handoff_weights is not None and not self.network_handoffs:
-            raise ValueError('handoff_weights names the network that hands the concept over: set '
-                             'network_handoffs as well')
+        for name, default in (('handoff_weights', None), ('handoff_concepts', 'learned')):
+            if getattr(self, name) != default and not self.network_handoffs:
+                raise ValueError(f'{name} names the network that hands the concept over: set '
+                                 'network_handoffs as well')
+        if self.successor_bonus:
+            if not self.network_handoffs:
+                raise ValueError('successor_bonus runs on the network that hands the concept over: set '
+                                 'network_handoffs as well')
+            successor_bonus_module.SuccessorBonus(self.handoffs(), self.successor_bonus)  # Checks it.
 
     def handoffs(self) -> Optional[handoff_starts.NetworkHandoffs]:
         """Where the network hands this concept over, or None for the task's own starts."""
         if not self.network_handoffs:
             return None
-        return handoff_starts.NetworkHandoffs(self.concept, self.network_handoffs, self.handoff_weights)
+        return handoff_starts.NetworkHandoffs(self.concept, self.network_handoffs, self.handoff_weights,
+                                              concepts=self.handoff_concepts)
 
-    def environment_factory(self, replay: bool = True):
-        """`factory(seed=...)` for the task the run steps; with `replay` False, without failed-start
-        replay (evaluations)."""
+    def environment_factory(self, training: bool = True):
+        """`factory(seed=...)` for the task the run steps; with `training` False, without failed-start
+        replay or the successor bonus (evaluations: they measure the task's own success)."""
         return functools.partial(training_environment, self.concept, dict(self.task_overrides),
-                                 self.replay_failed_starts if replay else 0.0, handoffs=self.handoffs())
+                                 self.replay_failed_starts if training else 0.0, handoffs=self.handoffs(),
+                                 successor_bonus=self.successor_bonus if training else 0.0)
 
     def base_trpo_config(self) -> trpo_config.TRPOConfig:
         """The TRPO config that the run's changes apply to: the paper's, or the checkpoint's it starts from."""
@@ -118,6 +135,10 @@ class ConceptTrainingConfig:
         if self.network_handoffs:
             settings['network_handoffs'] = self.network_handoffs
             settings['handoff_weights'] = self.handoff_weights
+            if self.handoff_concepts != 'learned':
+                settings['handoff_concepts'] = self.handoff_concepts
+        if self.successor_bonus:
+            settings['successor_bonus'] = self.successor_bonus
         return settings
 
 
@@ -150,12 +171,15 @@ class ConceptTrainingResult:
 
 
 def training_environment(concept: str, overrides: Mapping[str, Any], replay_share: float = 0.0, seed=None,
-                         handoffs: Optional[handoff_starts.NetworkHandoffs] = None):
+                         handoffs: Optional[handoff_starts.NetworkHandoffs] = None, successor_bonus: float = 0.0):
     """The task a rollout worker steps: `concept`'s, replaying failed starts for `replay_share` of its
-    resets when that is positive, and starting where a network hands it over as `handoffs` says."""
+    resets when that is positive, starting where a network hands it over as `handoffs` says, and
+    earning `successor_bonus` at a success from which that network goes on to succeed."""
     environment = tasks.load(concept, seed=seed, **overrides)
     if handoffs is not None:
         handoffs.apply(environment)
+        if successor_bonus:
+            successor_bonus_module.SuccessorBonus(handoffs, successor_bonus).apply(environment)
     if replay_share:
         environment.task.replay_failed_starts(start_replay.FailedStartReplay(replay_share))
     return environment
@@ -207,7 +231,7 @@ class _ConceptRun:
         seed = seeding.derive(self.seed, 'evaluation', agent.num_updates)
         result = evaluation.evaluate_concept(
             agent.actor(deterministic=True), config.concept, config.eval_episodes, seed,
-            environment=config.environment_factory(replay=False)(seed=seed))
+            environment=config.environment_factory(training=False)(seed=seed))
         progress['evaluations'].append(dict(updates=agent.num_updates, env_steps=agent.num_steps,
                                             success_rate=result.success_rate,
                                             mean_return=result.mean_return, outcomes=str(result.outcomes)))

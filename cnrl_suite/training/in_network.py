@@ -27,6 +27,7 @@ from cnrl_suite import evaluation
 from cnrl_suite import learned
 from cnrl_suite import library
 from cnrl_suite import seeding
+from cnrl_suite import successor_bonus
 from cnrl_suite.training import concept as concept_training
 from cnrl_suite.training import runs
 from cnrl_suite.training import shipping
@@ -57,12 +58,16 @@ class InNetworkConfig:
     start_weights: str = learned.WEIGHTS_DIR
     # Rollout workers of each training step (None: one per core).
     workers: Optional[int] = None
+    # Reward at a training episode's success from which the network goes on to complete the full task
+    # (`ConceptTrainingConfig.successor_bonus`); 0: none. Stack, whose success ends the task, trains
+    # without it.
+    successor_bonus: float = 0.0
 
     FIELD_BOUNDS = dict(
         rounds=configs.COUNT, steps=configs.COUNT, handoff_share=configs.Bound(0.0, 1.0, low_open=True),
         eval_every=configs.COUNT, eval_episodes=configs.COUNT, network_episodes=configs.COUNT,
         network_seed=configs.Bound(0, configs.SEED_LIMIT, high_open=True), ship_episodes=configs.COUNT,
-        workers=configs.at_least(0))
+        workers=configs.at_least(0), successor_bonus=configs.NON_NEGATIVE)
 
     def __post_init__(self):
         configs.check_fields(self)
@@ -75,9 +80,12 @@ class InNetworkConfig:
                 raise ValueError(f'{self.start_weights} holds no {name}.npz to start {name} from')
 
     def settings(self, seed: int) -> dict:
-        """What a resume must match (the workers may differ)."""
+        """What a resume must match (the workers may differ). No successor bonus is left out, so that
+        runs from before it existed still resume."""
         fields = dataclasses.asdict(self)
         del fields['workers']
+        if not self.successor_bonus:
+            del fields['successor_bonus']
         return dict(fields, concepts=list(self.concepts), seed=seed)
 
 
@@ -146,7 +154,8 @@ class InNetworkTraining:
             concept, self.config.steps, task_overrides=learned.trained_overrides(self.weights, concept),
             workers=self.config.workers, eval_every=self.config.eval_every, eval_episodes=self.config.eval_episodes,
             init_from=os.path.join(self.weights, f'{concept}.npz'), network_handoffs=self.config.handoff_share,
-            handoff_weights=self.weights)
+            handoff_weights=self.weights,
+            successor_bonus=self.config.successor_bonus if concept in successor_bonus.CONCEPTS_WITH_SUCCESSORS else 0.0)
         run_dir = self.path('runs', name)
         result = concept_training.train_concept(training, out_dir=run_dir, progress_bar=progress_bar,
                                                 seed=seeding.derive(self.seed, 'stage', round_index,

@@ -79,6 +79,7 @@ def ship_concept(run_dir: str, dest: str, checkpoint: str = 'last', episodes: in
     if settings.get('network_handoffs'):
         provenance['network_handoffs'] = dict(share=settings['network_handoffs'],
                                               weights=settings.get('handoff_weights'),
+                                              concepts=settings.get('handoff_concepts', 'learned'),
                                               concept_weights=progress.get('handoff_concept_weights'))
     if overrides.get('recorded_starts'):
         recorded = recorded_starts.RecordedStarts(overrides['recorded_starts'])

@@ -15,6 +15,8 @@ from tasks.shared import world as world_module
 
 # start_state(physics, world, poser, random_state) sets the physics to a randomized start.
 StartState = Callable[..., None]
+# success_bonus(physics, steps_taken) is what a successful last step earns besides its reward.
+SuccessBonus = Callable[..., float]
 
 
 class ConceptTask(composer.Task):
@@ -42,6 +44,8 @@ class ConceptTask(composer.Task):
         self._steps_taken = 0
         self._outcome = None
         self._start_replay = None
+        self._success_bonus = None
+        self._bonus = 0.0  # What `success_bonus` added to the latest step's reward.
         self._task_observables = {}
         self._observe_world_state = observe_world_state
         names = list(definition.feature_sizes())
@@ -124,6 +128,16 @@ class ConceptTask(composer.Task):
         only from the task's own starts again."""
         self._start_replay = replay
 
+    @property
+    def success_bonus(self) -> Optional[SuccessBonus]:
+        """What adds to the reward of a successful last step, or None: the definition's reward alone."""
+        return self._success_bonus
+
+    def set_success_bonus(self, success_bonus: Optional[SuccessBonus]) -> None:
+        """Adds `success_bonus(physics, steps_taken)` to the reward of every successful last step (a
+        training signal, e.g. `cnrl_suite.successor_bonus`); None takes it away."""
+        self._success_bonus = success_bonus
+
     def episode_start_state(self) -> dict:
         """What the next episode's start depends on besides the random state, as named arrays: how
         the last episode ended and the failed-start replay's buffer (`FastEnvironment` saves it)."""
@@ -162,6 +176,9 @@ class ConceptTask(composer.Task):
         self._steps_taken += 1
         self._observe(physics)
         self._outcome = self._definition.outcome(self._state, self._context, self._steps_taken)
+        self._bonus = 0.0
+        if self._success_bonus is not None and self._outcome is concept_module.Outcome.SUCCESS:
+            self._bonus = float(self._success_bonus(physics, self._steps_taken))
 
     def _observe(self, physics, begin=False):
         self._state = self._world.snapshot(physics)
@@ -179,7 +196,8 @@ class ConceptTask(composer.Task):
 
     def get_reward(self, physics):
         del physics  # Unused.
-        return self._definition.reward(self._state, self._context, self._steps_taken - 1)
+        reward = self._definition.reward(self._state, self._context, self._steps_taken - 1)
+        return reward + self._bonus if self._bonus else reward
 
     def get_reward_spec(self):
         return None

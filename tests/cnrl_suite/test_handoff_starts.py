@@ -107,6 +107,14 @@ def test_training_configs_refuse_handoffs_they_cannot_use():
     assert (settings['network_handoffs'], settings['handoff_weights']) == (0.5, 'runs/weights')
     assert 'network_handoffs' not in concept_training.ConceptTrainingConfig('stack', steps=1).settings(
         0, config.base_trpo_config())
+    assert 'handoff_concepts' not in settings  # The learned network, as before the field existed.
+    with pytest.raises(ValueError, match='handoff_concepts names the network'):
+        concept_training.ConceptTrainingConfig('stack', steps=1, handoff_concepts='mixed')
+    with pytest.raises(ValueError, match='concepts'):
+        concept_training.ConceptTrainingConfig('stack', steps=1, network_handoffs=1.0, handoff_concepts='borrowed')
+    mixed = concept_training.ConceptTrainingConfig('stack', steps=1, network_handoffs=1.0, handoff_concepts='mixed')
+    assert mixed.handoffs().concepts == 'mixed'
+    assert mixed.settings(0, mixed.base_trpo_config())['handoff_concepts'] == 'mixed'
 
 
 def test_starts_of_the_same_network_share_one_loop_until_its_weights_change(tmp_path):

@@ -18,7 +18,7 @@ class _Steps:
     """Stands in for training, shipping and the network's evaluation: each evaluation's successes in turn."""
 
     def __init__(self, monkeypatch, successes):
-        self.successes, self.trained = list(successes), []
+        self.successes, self.trained, self.bonuses = list(successes), [], []
         monkeypatch.setattr(in_network.concept_training, 'train_concept', self._train)
         monkeypatch.setattr(in_network.shipping, 'ship_concept', lambda run, dest, episodes: None)
         monkeypatch.setattr(in_network.InNetworkTraining, '_evaluate', self._evaluate)
@@ -26,6 +26,7 @@ class _Steps:
     def _train(self, config, out_dir, progress_bar, seed):
         del progress_bar, seed  # Unused.
         self.trained.append(config.concept)
+        self.bonuses.append(config.successor_bonus)
         os.makedirs(out_dir, exist_ok=True)
         with open(os.path.join(out_dir, 'progress.json'), 'w') as f:
             json.dump(dict(wall_seconds=1.0), f)
@@ -65,7 +66,17 @@ def test_a_run_started_again_goes_on_from_its_last_finished_step(monkeypatch, tm
         in_network.InNetworkTraining(str(tmp_path), config, seed=1)
 
 
+def test_a_successor_bonus_goes_to_every_concept_but_stack_and_only_then_into_the_settings(monkeypatch, tmp_path):
+    steps = _Steps(monkeypatch, [980, 979, 978, 977])
+    config = in_network.InNetworkConfig(rounds=1, successor_bonus=25.0)
+    in_network.InNetworkTraining(str(tmp_path), config, seed=0).run()
+    assert list(zip(steps.trained, steps.bonuses)) == [('stack', 0.0), ('lift', 25.0), ('orient', 25.0)]
+    assert config.settings(0)['successor_bonus'] == 25.0
+    assert 'successor_bonus' not in in_network.InNetworkConfig().settings(0)  # Older runs still resume.
+
+
 @pytest.mark.parametrize('fields, message', [
+    (dict(successor_bonus=-1.0), 'successor_bonus'),
     (dict(concepts=('stack', 'stack')), 'at most once'),
     (dict(concepts=('staging_2',)), 'at most once'),
     (dict(concepts=()), 'at most once'),

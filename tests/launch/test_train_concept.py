@@ -142,6 +142,15 @@ def test_network_handoff_flags_reach_the_run_and_are_checked(capsys):
     assert config.handoffs().share == 0.5
     assert 'set network_handoffs as well' in _refusal(capsys, '--concept', 'stack', '--steps', '1', '--out',
                                                       'runs/never', '--handoff-weights', 'assets/weights')
+    args = train_concept._parser().parse_args([  # pylint: disable=protected-access
+        '--concept', 'lift', '--steps', '1', '--out', 'runs/x', '--network-handoffs', '1', '--successor-bonus', '25'])
+    assert train_concept._configs(args)[0].successor_bonus == 25.0  # pylint: disable=protected-access
+    args = train_concept._parser().parse_args([  # pylint: disable=protected-access
+        '--concept', 'stack', '--steps', '1', '--out', 'runs/x', '--network-handoffs', '1',
+        '--handoff-concepts', 'mixed'])
+    assert train_concept._configs(args)[0].handoffs().concepts == 'mixed'  # pylint: disable=protected-access
+    assert "'stack' has no successor" in _refusal(capsys, '--concept', 'stack', '--steps', '1', '--out', 'runs/never',
+                                                  '--network-handoffs', '1', '--successor-bonus', '25')
 
 
 def test_init_from_another_concept_is_refused(tmp_path):
