@@ -120,6 +120,11 @@ def network_loop(handoffs: NetworkHandoffs) -> hierarchy.HierarchicalLoop:
     digests = tuple(sorted(learned.weights_digests(weights_dir).items()))
     key = (handoffs.network, handoffs.concepts, weights_dir, digests)
     if key not in _LOOPS:
-        network = library.build(handoffs.network, handoffs.concepts, weights_dir=handoffs.weights_dir)
-        _LOOPS[key] = hierarchy.HierarchicalLoop(network, tasks.load('grasp_and_stack', seed=0), keep_trace=False)
+        _LOOPS[key] = new_network_loop(handoffs)
     return _LOOPS[key]
+
+
+def new_network_loop(handoffs: NetworkHandoffs) -> hierarchy.HierarchicalLoop:
+    """A loop of `handoffs`' network on the full task of its own, shared with nothing."""
+    network = library.build(handoffs.network, handoffs.concepts, weights_dir=handoffs.weights_dir)
+    return hierarchy.HierarchicalLoop(network, tasks.load('grasp_and_stack', seed=0), keep_trace=False)

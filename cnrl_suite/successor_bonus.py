@@ -20,13 +20,10 @@ import dataclasses
 
 from cnrl_suite import handoff_starts
 from cnrl_suite import hierarchy
-from cnrl_suite import library
-import tasks
 from tasks.shared import configs
 from tasks.shared import recorded_starts
 from tasks.shared.concept import Outcome
 
-ROOT = 'grasp_and_stack'
 # Concepts the network goes on after: Stack's success is the full task's, so it has no successor.
 CONCEPTS_WITH_SUCCESSORS = ('orient', 'lift')
 
@@ -66,7 +63,6 @@ class _NetworkSucceeds:
         self._loop = None  # Built at the first success, in the process that steps the task.
         self.runs = 0  # Continuations run, and how many of them succeeded.
         self.successes = 0
-        self.network_steps = 0  # Environment steps the continuations took.
 
     def __call__(self, physics, steps_taken: int) -> float:
         start = getattr(self._task.start_state, 'steps_before_start', 0)
@@ -81,16 +77,13 @@ class _NetworkSucceeds:
         loop.reset()
         loop.advance(max_steps=steps_left)
         self.runs += 1
-        self.network_steps += loop.summary().env_steps
         succeeded = loop.episode_over and loop.outcome is Outcome.SUCCESS
         self.successes += succeeded
         return succeeded
 
     def loop(self) -> hierarchy.HierarchicalLoop:
-        if self._loop is None:
-            handoffs = self._config.handoffs
-            network = library.build(handoffs.network, handoffs.concepts, weights_dir=handoffs.weights_dir)
-            self._loop = hierarchy.HierarchicalLoop(network, tasks.load(ROOT, seed=0), keep_trace=False)
+        if self._loop is None:  # Its own: the loop that draws the hand-offs keeps the full task's starts.
+            self._loop = handoff_starts.new_network_loop(self._config.handoffs)
         return self._loop
 
 
