@@ -17,7 +17,6 @@ from cnrl_suite import scripted
 import tasks
 
 POLICIES = ('random', 'scripted', 'learned')
-_SCRIPTED = {'orient': scripted.ScriptedOrient, 'lift': scripted.ScriptedLift, 'stack': scripted.ScriptedStack}
 # Recorded hand-offs are how the shipped Stack trained; its card is on the task's own starts.
 _TRAINING_ONLY = ('recorded_starts', 'recorded_start_share')
 
@@ -74,7 +73,7 @@ def subtask_actor(task: str, policy: str, environment, seed: int):
     if policy == 'random':
         return RandomActor(environment.action_spec(), seed)
     if policy == 'scripted':
-        return ScriptedActor(environment, _SCRIPTED[task]())
+        return ScriptedActor(environment, scripted.CONTROLLERS[task]())
     agent = learned.load_trpo_agent(f'{learned.WEIGHTS_DIR}/{task}.npz', task, learned_overrides(task))
     agent.close()  # Acting needs only the weights.
     return agent.actor(deterministic=True)

@@ -177,3 +177,7 @@ class ScriptedStack:
 
     def __call__(self, world):
         return self._path(world)
+
+
+# The scripted controller of each control concept, by the concept's name.
+CONTROLLERS = {'orient': ScriptedOrient, 'lift': ScriptedLift, 'stack': ScriptedStack}

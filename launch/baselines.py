@@ -24,7 +24,6 @@ baselines --agent A ...` runs it over seeds.
 """
 
 import argparse
-import shlex
 import sys
 
 from cnrl_suite import baselines
@@ -54,7 +53,7 @@ def _train(parser, args, argv):
     try:
         config = sb3_baselines.BaselineConfig(args.agent, args.task or _SELECTORS[args.selector], args.steps,
                                               args.eval_every, args.eval_episodes, args.eval_invalid_child)
-        command = ' '.join(['python -m launch.baselines'] + [shlex.quote(a) for a in argv])
+        command = common.command_line('baselines', argv)
         result = sb3_baselines.train_baseline(config, args.out, args.seed, command, progress_bar=not args.no_progress)
     except ValueError as e:
         parser.error(str(e))

@@ -9,6 +9,7 @@ and nothing written.
 import argparse
 import ast
 import os
+import shlex
 import tempfile
 
 from agents import checkpointing
@@ -98,6 +99,11 @@ def _check_writable(folder: str, text: str) -> None:
     except OSError as e:
         raise argparse.ArgumentTypeError(f'cannot write {text!r}: {folder!r} is not writable ({e.strerror})'
                                          ) from None
+
+
+def command_line(launcher: str, argv) -> str:
+    """How a run was started, as a shell command: `python -m launch.LAUNCHER` and its quoted flags."""
+    return ' '.join([f'python -m launch.{launcher}'] + [shlex.quote(a) for a in argv])
 
 
 def parse_overrides(pairs, flag: str = '--set') -> dict:

@@ -25,7 +25,6 @@ selectors, as `launch.evaluate` does, since a trained root hands over in other s
 
 import argparse
 import os
-import shlex
 import sys
 
 import numpy as np
@@ -73,7 +72,7 @@ def _print_tables(args, result) -> None:
 def _save_starts(parser, args, argv, recorder, result) -> None:
     if not recorder.physics_states:
         parser.error(f'{args.concept} never started in {args.episodes} episodes: no start states to save')
-    command = ' '.join(['python -m launch.handoffs'] + [shlex.quote(a) for a in argv])
+    command = common.command_line('handoffs', argv)
     arrays = recorded_starts.to_arrays(recorder.physics_states, command, result.get('concept_weights'))
     os.makedirs(os.path.dirname(os.path.abspath(args.save_starts)), exist_ok=True)
     checkpointing.write_atomically(args.save_starts, lambda f: np.savez(f, **arrays))

@@ -40,7 +40,6 @@ completes the full task within its step limit (`cnrl_suite.successor_bonus`).
 
 import argparse
 import dataclasses
-import shlex
 import sys
 
 from agents import checkpointing
@@ -115,7 +114,7 @@ def main(argv=None):
     parser = _parser()
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
-    command = ' '.join(['python -m launch.train_concept'] + [shlex.quote(a) for a in argv])
+    command = common.command_line('train_concept', argv)
     try:
         config, trpo = _configs(args)
         result = training.train_concept(config, trpo, args.out, args.seed, progress_bar=not args.no_progress,

@@ -1,0 +1,1 @@
+"""Behaviour cloning: a TRPO policy and value function fitted to a demonstrator's episodes."""
