@@ -7,10 +7,10 @@ and the step's index in its episode (the value function's time input).
 """
 
 import dataclasses
-import os
 
 import numpy as np
 
+from agents import checkpointing
 from agents import observations as observations_lib
 from tasks.shared.concept import Outcome
 
@@ -35,7 +35,8 @@ class Demonstrations:
 
     def returns(self, discount: float) -> np.ndarray:
         """(N,) the discounted return from each step to its episode's end: every kept episode ends in
-        success, a termination, so nothing is bootstrapped."""
+        success, a termination, so nothing is bootstrapped. Summed in float64 (rlax's
+        `discounted_returns` sums in float32: the clones in docs/experiments.md were fitted to these)."""
         out = np.zeros(len(self.rewards), np.float64)
         ends = list(self.episode_starts()[1:]) + [len(self.rewards)]
         for start, end in zip(self.episode_starts(), ends):
@@ -47,10 +48,9 @@ class Demonstrations:
 
     def save(self, path: str) -> None:
         """Writes the arrays to `path` (npz), atomically."""
-        temporary = path + '.tmp.npz'
-        np.savez(temporary, observations=self.observations, actions=self.actions, rewards=self.rewards,
-                 steps=self.steps, episodes_run=self.episodes_run)
-        os.replace(temporary, path)
+        checkpointing.write_atomically(path, lambda f: np.savez(
+            f, observations=self.observations, actions=self.actions, rewards=self.rewards, steps=self.steps,
+            episodes_run=self.episodes_run))
 
     @classmethod
     def load(cls, path: str) -> 'Demonstrations':

@@ -31,6 +31,11 @@ AGENT_KIND = 'trpo'
 _VARIABLE_NAMES = ('policy', 'value', 'normalizer')
 
 
+def time_left(steps: np.ndarray, time_limit: int) -> np.ndarray:
+    """(N, 1) what the value function sees of the time at each step: 1 - t / time_limit, 0 from the limit."""
+    return (1.0 - np.minimum(steps, time_limit) / time_limit).astype(np.float32)[:, None]
+
+
 def with_time_left(inputs: learning.LearnerInputs, steps: np.ndarray,
                    time_limit: int) -> learning.LearnerInputs:
     """Shows the value function the time left, 1 - t / time_limit, and ends its MDP at the limit.
@@ -38,9 +43,9 @@ def with_time_left(inputs: learning.LearnerInputs, steps: np.ndarray,
     A value that sees the time can tell the limit's last state from any other, so the limit is a
     termination to it: no bootstrap from a successor with no time left.
     """
-    time_left = lambda t: (1.0 - np.minimum(t, time_limit) / time_limit).astype(np.float32)[:, None]
     discounts = np.where(steps + 1 >= time_limit, 0.0, inputs.discounts).astype(np.float32)
-    return inputs._replace(value_extras=time_left(steps), next_value_extras=time_left(steps + 1),
+    return inputs._replace(value_extras=time_left(steps, time_limit),
+                           next_value_extras=time_left(steps + 1, time_limit),
                            discounts=discounts)
 
 

@@ -21,5 +21,5 @@ from cnrl_suite.training.selector import SelectorTrainingConfig
 from cnrl_suite.training.selector import SelectorTrainingResult
 from cnrl_suite.training.selector import train_selector
 
-__all__ = ('ConceptCloningConfig', 'clone_concept', 'ConceptTrainingConfig', 'ConceptTrainingResult', 'train_concept', 'SelectorTrainingConfig',
-           'SelectorTrainingResult', 'train_selector')
+__all__ = ('ConceptCloningConfig', 'clone_concept', 'ConceptTrainingConfig', 'ConceptTrainingResult', 'train_concept',
+           'SelectorTrainingConfig', 'SelectorTrainingResult', 'train_selector')

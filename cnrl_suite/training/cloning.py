@@ -96,17 +96,11 @@ def policy_actions(actions: np.ndarray, action_spec, scale_actions: bool) -> np.
     return actions.astype(np.float32)
 
 
-def time_left(steps: np.ndarray, time_limit: int) -> np.ndarray:
-    """(N, 1) the value function's time input at each step, as `trpo.agent.with_time_left` makes it."""
-    return (1.0 - np.minimum(steps, time_limit) / time_limit).astype(np.float32)[:, None]
-
-
-def _record(config: ConceptCloningConfig, out_dir: str, seed: int) -> demonstrations_lib.Demonstrations:
+def _record(config: ConceptCloningConfig, factory, out_dir: str, seed: int) -> demonstrations_lib.Demonstrations:
     path = os.path.join(out_dir, DEMONSTRATIONS_FILE)
     if os.path.exists(path):
         return demonstrations_lib.Demonstrations.load(path)
-    environment = config.training_config().environment_factory(training=False)(
-        seed=seeding.derive(seed, 'environment'))
+    environment = factory(seed=seeding.derive(seed, 'environment'))
     try:
         recorded = demonstrations_lib.record(environment, scripted.CONTROLLERS[config.concept](), config.episodes)
     finally:
@@ -127,24 +121,23 @@ def clone_concept(config: ConceptCloningConfig, trpo: Optional[trpo_config.TRPOC
     trpo = trpo if trpo is not None else trpo_config.TRPOConfig()
     settings = config.settings(seed, trpo)
     settings_path = os.path.join(out_dir, 'settings.json')
-    if os.path.exists(settings_path) and runs.read_json(settings_path) != settings:
-        raise ValueError(f'{out_dir} holds a cloning run with {runs.read_json(settings_path)}, not {settings}; '
-                         'use another output folder')
+    stored = runs.read_json(settings_path) if os.path.exists(settings_path) else settings
+    if stored != settings:
+        raise ValueError(f'{out_dir} holds a cloning run with {stored}, not {settings}; use another output folder')
     os.makedirs(out_dir, exist_ok=True)
     runs.write_json_atomically(settings_path, settings)
-    recorded = _record(config, out_dir, seed)
-
     factory = config.training_config().environment_factory(training=False)
+    recorded = _record(config, factory, out_dir, seed)
     agent = trpo_agent.TRPO(factory, trpo, seed=seed, num_workers=0)
     try:
         if agent.normalizer is not None:
             agent.normalizer.update(recorded.observations)
+        (normalizer,) = agent.get_variables(['normalizer'])
         demonstrations = bc_learning.Demonstrations(
-            observations=trpo_actor.normalize_or_cast(recorded.observations, agent.normalizer.params()
-                                                      if agent.normalizer is not None else None),
+            observations=trpo_actor.normalize_or_cast(recorded.observations, normalizer),
             actions=policy_actions(recorded.actions, agent.environment_spec.actions, trpo.scale_actions),
             returns=recorded.returns(trpo.discount),
-            value_extras=time_left(recorded.steps, trpo.value_time_limit) if trpo.value_time_limit else None)
+            value_extras=trpo_agent.time_left(recorded.steps, trpo.value_time_limit) if trpo.value_time_limit else None)
         state = agent.learner.state
         policy, value, fit = bc_learning.clone(agent.networks, state.policy_params, state.value_params,
                                                demonstrations, config.fit, seed=seeding.derive(seed, 'agent'))

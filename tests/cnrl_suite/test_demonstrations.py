@@ -100,9 +100,10 @@ def test_policy_actions_invert_the_actors_clip():
 
 def test_time_left_is_what_the_trpo_value_function_sees():
     steps = np.array([0, 10, 49, 50, 60])
+    np.testing.assert_allclose(trpo_agent.time_left(steps, 50), [[1.0], [0.8], [0.02], [0.0], [0.0]], rtol=1e-6)
     inputs = trpo_learning.LearnerInputs(*(np.zeros(5),) * 7)
-    expected = trpo_agent.with_time_left(inputs, steps, 50).value_extras
-    np.testing.assert_array_equal(cloning.time_left(steps, 50), expected)
+    np.testing.assert_array_equal(trpo_agent.with_time_left(inputs, steps, 50).value_extras,
+                                  trpo_agent.time_left(steps, 50))
 
 
 def test_cloning_config_refuses_bad_fields_and_a_reused_folder(tmp_path):
