@@ -3,13 +3,15 @@
 
 A concept's recipe is its TRPO training run in its own task (the task's config changes, TRPO's, the
 budget and the evaluations); Stack's also records its starts from the network first: the states in
-which the network hands over to Stack, under the Orient and Lift trained before it. A selector's recipe
-is its DQN run over the frozen concepts, each selector after its children. Why each value is what it is
-is in docs/experiments.md.
+which the network hands over to Stack, under the Orient and Lift trained before it. The shipped Lift
+then replaces the one Stack's starts were recorded under: the scripted Lift cloned where the network
+hands Lift over, with that Lift's TRPO config and task changes (`LIFT_CLONE`), and fine-tuned inside
+the network (`LIFT_IN_NETWORK`). A selector's recipe is its DQN run over the frozen concepts, each
+selector after its children. Why each value is what it is is in docs/experiments.md.
 """
 
 import dataclasses
-from typing import Any, Mapping, Optional
+from typing import Any, Mapping, Optional, Tuple
 
 from agents.dqn import config as dqn_config
 from cnrl_suite import library
@@ -52,6 +54,30 @@ class HandoffRecipe:
 
 
 @dataclasses.dataclass(frozen=True)
+class CloneRecipe:
+    """A scripted concept cloned into a TRPO policy (`training.ConceptCloningConfig`'s fields); its TRPO
+    config and task changes are those of the concept's own recipe."""
+    concept: str
+    episodes: int
+    network_handoffs: float
+    eval_episodes: int
+    shipped_seed: int
+
+
+@dataclasses.dataclass(frozen=True)
+class InNetworkRecipe:
+    """Concepts fine-tuned inside the network (`in_network.InNetworkConfig`'s fields)."""
+    concepts: Tuple[str, ...]
+    rounds: int
+    steps: int
+    network_episodes: int
+    network_seed: int
+    shipped_seed: int
+    eval_every: int = 25  # Each step's training evaluations: updates between them, and episodes.
+    eval_episodes: int = 50
+
+
+@dataclasses.dataclass(frozen=True)
 class SelectorRecipe:
     """One selector's DQN run over frozen children (`training.SelectorTrainingConfig`'s fields)."""
     selector: str
@@ -70,6 +96,12 @@ LIFT = ConceptRecipe(
 STACK = ConceptRecipe('stack', recorded_start_share=0.5, trpo_overrides=dict(value_time_limit=50), shipped_seed=1)
 CONCEPTS = (ORIENT, LIFT, STACK)  # In the order their starts need.
 STACK_STARTS = HandoffRecipe('stack', episodes=2000, task_episodes=20, shipped_seed=6000)
+# The shipped Lift: the scripted Lift's successful episodes from 600 of the network's hand-offs (under
+# the Orient above), fitted; then 300,000 samples on live hand-offs, kept if the network (fixed rules,
+# masks) succeeds in more of 1,000 episodes at seed 3000.
+LIFT_CLONE = CloneRecipe('lift', episodes=600, network_handoffs=1.0, eval_episodes=200, shipped_seed=0)
+LIFT_IN_NETWORK = InNetworkRecipe(('lift',), rounds=1, steps=300_000, network_episodes=1000, network_seed=3000,
+                                  shipped_seed=0)
 
 # Grasp makes a few hundred decisions to its 95%, where DQN's paper settings (1,000 decisions before
 # learning, exploration decayed over 10,000) would still be exploring: scaled to that budget.

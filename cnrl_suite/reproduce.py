@@ -5,9 +5,11 @@
     reproduce.Pipeline('runs/reproduce-0', seed=0).run()
 
 Stages, in the order their inputs need (`STAGES`): Orient, Lift, Stack's starts recorded from the
-network under this run's Orient and Lift, Stack on them, the Grasp selector, the root over it, two
-500-episode evaluations of the network (masking children outside their regions, and without masks, as
-the paper evaluated) on a seed no training drew, and the report. Each stage runs its recipe
+network under this run's Orient and Lift, Stack on them, the scripted Lift cloned where the network
+hands Lift over (it replaces the Lift), that clone fine-tuned inside the network (kept if the network
+does better), the Grasp selector, the root over it, two 500-episode evaluations of the network (masking
+children outside their regions, and without masks, as the paper evaluated) on a seed no training drew,
+and the report. Each stage runs its recipe
 (`cnrl_suite.recipes`) into `DIR/runs/<stage>`; trained concepts go to `DIR/weights/`, where the later
 stages read them. `DIR/pipeline.json` records each finished stage (atomically), so a run started again
 skips the finished stages and resumes the running one from its last checkpoint: a training stage from
@@ -32,15 +34,22 @@ from cnrl_suite import library
 from cnrl_suite import recipes
 from cnrl_suite import seeding
 from cnrl_suite import training
+from cnrl_suite.training import in_network
 from cnrl_suite.training import runs
 from cnrl_suite.training import selector as selector_training
 from cnrl_suite.training import shipping
 from tasks.shared import recorded_starts
 
-STAGES = ('orient', 'lift', 'stack_handoffs', 'stack', 'grasp_selector', 'root_selector', 'evaluation', 'report')
+STAGES = ('orient', 'lift', 'stack_handoffs', 'stack', 'lift_clone', 'lift_in_network', 'grasp_selector',
+          'root_selector', 'evaluation', 'report')
 NEEDS = {'lift': (), 'orient': (), 'stack_handoffs': ('orient', 'lift'), 'stack': ('stack_handoffs',),
-         'grasp_selector': ('orient', 'lift'), 'root_selector': ('grasp_selector', 'stack'),
+         'lift_clone': ('orient', 'lift', 'stack_handoffs'), 'lift_in_network': ('lift_clone', 'stack'),
+         'grasp_selector': ('orient', 'lift_in_network'), 'root_selector': ('grasp_selector', 'stack'),
          'evaluation': ('root_selector',), 'report': ('evaluation',)}
+# Each stage's number in its seed (`stage_seed`), fixed when the stage was added, so that a new stage
+# leaves the others' seeds as they were.
+SEED_NUMBERS = {'orient': 0, 'lift': 1, 'stack_handoffs': 2, 'stack': 3, 'grasp_selector': 4, 'root_selector': 5,
+                'evaluation': 6, 'report': 7, 'lift_clone': 8, 'lift_in_network': 9}
 STATE_FILE = 'pipeline.json'
 
 
@@ -63,13 +72,21 @@ class Budget:
     bench_rounds: int = 3
     # Without hand-offs (a tiny run's concepts never reach Stack), train Stack on its task's own starts.
     handoffs_required: bool = True
+    clone_episodes: Optional[int] = None  # The scripted Lift's episodes, and the clone's evaluation.
+    clone_eval_episodes: Optional[int] = None
+    in_network_steps: Optional[int] = None  # Lift's TRPO samples in the network, and the deciding episodes.
+    in_network_episodes: Optional[int] = None
+    # Which network hands Lift over to the clone's demonstrations and its fine-tuning: the one being
+    # trained, or (a tiny run's Orient never succeeds) the scripted one.
+    lift_handoff_concepts: str = 'learned'
 
 
 FULL = Budget('full')
 SMOKE = Budget('smoke', concept_steps=2048, concept_eval_every=1, concept_eval_episodes=2, ship_episodes=2,
                handoff_episodes=2, handoff_task_episodes=1, selector_max_env_steps=200, selector_eval_every=2,
                selector_eval_episodes=2, evaluation_episodes=2, bench_steps=100, bench_rounds=1,
-               handoffs_required=False)
+               handoffs_required=False, clone_episodes=2, clone_eval_episodes=2, in_network_steps=2048,
+               in_network_episodes=2, lift_handoff_concepts='scripted')
 
 
 def cpu_name() -> str:
@@ -113,7 +130,7 @@ class Pipeline:
 
     def stage_seed(self, stage: str, *index: int) -> int:
         """The seed of a stage (and of its parts, by `index`): its own stream of the pipeline's seed."""
-        return seeding.derive(self.seed, 'stage', STAGES.index(stage), *index)
+        return seeding.derive(self.seed, 'stage', SEED_NUMBERS[stage], *index)
 
     def done(self, stage: str) -> bool:
         return stage in self.state['stages']
@@ -217,6 +234,46 @@ class Pipeline:
             raise RuntimeError(f'the network never reached Stack in {episodes} episodes: Orient or Lift did '
                                f'not learn (see {self.path("runs")})')
         return dict(episodes=episodes, starts=starts, network_successes=successes, seed=seed)
+
+    def _lift_clone(self) -> dict:
+        """The scripted Lift's successful episodes from the network's hand-offs (under this run's Orient),
+        fitted into a TRPO policy of the Lift recipe's config; it replaces the Lift in the weights."""
+        recipe, lift, b = recipes.LIFT_CLONE, recipes.concept_recipe('lift'), self.budget
+        config = training.ConceptCloningConfig(
+            recipe.concept, episodes=b.clone_episodes or recipe.episodes, task_overrides=lift.task_overrides,
+            network_handoffs=recipe.network_handoffs, handoff_weights=self.weights_dir,
+            handoff_concepts=b.lift_handoff_concepts, eval_episodes=b.clone_eval_episodes or recipe.eval_episodes)
+        trpo = dataclasses.replace(trpo_config.TRPOConfig(), **lift.trpo_overrides)
+        seed, out = self.stage_seed('lift_clone'), self.path('runs', 'lift_clone')
+        cloned = training.clone_concept(config, trpo, out, seed,
+                                        command=f'launch.reproduce stage lift_clone (seed {seed})')
+        shipping.ship_clone(out, self.weights_dir)
+        return dict(episodes=cloned['demonstrations']['episodes_run'],
+                    demonstrations=cloned['demonstrations']['successful_episodes'],
+                    demonstrator_success_rate=cloned['demonstrations']['demonstrator_success_rate'],
+                    success_rate=cloned['evaluation']['success_rate'], eval_episodes=cloned['evaluation']['episodes'])
+
+    def _lift_in_network(self) -> dict:
+        """The cloned Lift fine-tuned on the network's live hand-offs; kept if the network does better."""
+        recipe, b = recipes.LIFT_IN_NETWORK, self.budget
+        config = in_network.InNetworkConfig(
+            concepts=recipe.concepts, rounds=recipe.rounds, steps=b.in_network_steps or recipe.steps,
+            eval_every=b.concept_eval_every or recipe.eval_every,
+            eval_episodes=b.concept_eval_episodes or recipe.eval_episodes,
+            network_episodes=b.in_network_episodes or recipe.network_episodes, network_seed=recipe.network_seed,
+            ship_episodes=b.ship_episodes, start_weights=self.weights_dir, workers=self.workers,
+            handoff_concepts=b.lift_handoff_concepts)
+        run = in_network.InNetworkTraining(self.path('runs', 'lift_in_network'), config,
+                                           self.stage_seed('lift_in_network'))
+        state = run.run(progress_bar=True)
+        for concept in recipe.concepts:
+            for suffix in ('.npz', '.json'):
+                shipping.copy_atomically(run.path('weights', concept + suffix),
+                                         os.path.join(self.weights_dir, concept + suffix))
+        return dict(env_steps=sum(s['training_env_steps'] for s in state['steps']),
+                    network_episodes=config.network_episodes, network_seed=config.network_seed,
+                    network_before=state['start']['network']['successes'], network_after=run.successes,
+                    kept=[s['concept'] for s in state['steps'] if s['kept']])
 
     def _selector(self, recipe: recipes.SelectorRecipe, grasp_checkpoint: Optional[str] = None) -> dict:
         b = self.budget

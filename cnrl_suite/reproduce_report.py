@@ -16,7 +16,8 @@ from cnrl_suite.training import runs
 
 # The paper's figures beside each stage (its concepts trained on 16 workers; it gives no wall times).
 PAPER = {'orient': '2-3 M samples', 'lift': 'over 7.5 M samples', 'stack': '2-3 M samples',
-         'stack_handoffs': '', 'grasp_selector': 'not given', 'root_selector': 'within 22,000 transitions',
+         'stack_handoffs': '', 'lift_clone': '', 'lift_in_network': '', 'grasp_selector': 'not given',
+         'root_selector': 'within 22,000 transitions',
          'evaluation': '500 of 500 episodes', 'report': ''}
 CONCEPT_STAGES = ('orient', 'lift', 'stack')
 SELECTOR_STAGES = ('grasp_selector', 'root_selector')
@@ -63,6 +64,14 @@ def _stage_rows(state):
         elif stage in SELECTOR_STAGES:
             done = (f'{_count(record["env_steps"])} transitions', _count(record['env_steps_to_95']),
                     f'{100 * record["final_success_rate"]:.0f}% at its last evaluation')
+        elif stage == 'lift_clone':
+            done = (f'{record["demonstrations"]:,} scripted episodes of {record["episodes"]:,}', '',
+                    f'{100 * record["success_rate"]:.0f}% of {record["eval_episodes"]} hand-offs')
+        elif stage == 'lift_in_network':
+            kept = 'kept' if record['kept'] else 'not kept'
+            done = (f'{_count(record["env_steps"])} samples', '',
+                    f'network {record["network_before"]:,} to {record["network_after"]:,} of '
+                    f'{record["network_episodes"]:,} at seed {record["network_seed"]} ({kept})')
         elif stage == 'stack_handoffs':
             done = (f'{record["episodes"]:,} network episodes', '',
                     f'{record["starts"]:,} Stack starts recorded')
@@ -109,7 +118,7 @@ def write(pipeline) -> dict:
     seed, summary = _record_episode(pipeline)
     machine = state['machine']
     stages = state['stages']
-    samples = sum(stages[s]['env_steps'] for s in CONCEPT_STAGES)
+    samples = sum(stages[s]['env_steps'] for s in CONCEPT_STAGES + ('lift_in_network',))
     transitions = sum(stages[s]['env_steps'] for s in SELECTOR_STAGES)
     command = (f'python -m launch.reproduce --out {pipeline.out_dir} --seed {pipeline.seed}'
                + (f' --workers {pipeline.workers}' if pipeline.workers is not None else '')

@@ -4,7 +4,7 @@
   python -m launch.record ... --spawn        # also open the rerun viewer
   python -m launch.record ... --serve        # also serve the recording over gRPC
   python -m launch.record ... --selector-checkpoint runs/selector/dqn.npz   # a trained root selector
-  python -m launch.record ... --seed 2000 --episode 140   # episode 140 of an evaluation run at seed 2000
+  python -m launch.record ... --seed 2000 --episode 41   # episode 41 of an evaluation run at seed 2000
   python -m launch.record ... --camera front   # also the front camera's image at every step
 
 The recording opens with its own layout: the active concept at every level as lanes over time, the 3D

@@ -1,14 +1,16 @@
 """Fine-tunes each concept in turn inside the network, keeping it only where the network does better.
 
   python -m launch.train_in_network --out runs/in-network [--concepts stack,lift,orient] [--rounds 2] \
-      [--steps 300000] [--network-episodes 1000] [--network-seed 3000] [--successor-bonus B] [--seed 0]
+      [--steps 300000] [--network-episodes 1000] [--network-seed 3000] [--successor-bonus B] [--seed 0] \
+      [--handoff-concepts scripted]
 
 Each step trains one concept with TRPO from its current weights on the two-level network's live
 hand-offs (`train_concept --network-handoffs`: every other concept frozen), ships it into a candidate
 copy of the weights and evaluates the network (fixed rules, masks) on `--network-episodes` episodes at
 `--network-seed`; the candidate is kept only if it succeeds in more. A round that keeps no concept ends
-the run. With `--successor-bonus B` a concept's successful end earns B more where the network, run on
-from it, completes the full task (`cnrl_suite.successor_bonus`). OUT gets `weights/` (the kept
+the run. `--handoff-concepts scripted` has the scripted network hand over in training instead. With
+`--successor-bonus B` a concept's successful end earns B more where the network, run on from it,
+completes the full task (`cnrl_suite.successor_bonus`). OUT gets `weights/` (the kept
 weights: `CNRL_WEIGHTS_DIR=OUT/weights` runs any launcher on them), `runs/`, `candidates/` and
 `in_network.json` (every step's network evaluation and whether it was kept); started again with the
 same OUT, a run skips its finished steps and resumes the running one (`cnrl_suite.training.in_network`).
@@ -18,6 +20,7 @@ import argparse
 import json
 import sys
 
+from cnrl_suite import library
 from cnrl_suite.training import in_network
 from launch import common
 
@@ -34,6 +37,8 @@ def main(argv=None):
     parser.add_argument('--rounds', type=common.count, default=defaults.rounds)
     parser.add_argument('--steps', type=common.count, default=defaults.steps, help='TRPO samples per step')
     parser.add_argument('--handoff-share', type=float, default=defaults.handoff_share)
+    parser.add_argument('--handoff-concepts', default=defaults.handoff_concepts, choices=library.CONCEPT_SOURCES,
+                        help="the concepts of the network that hands over in training (default 'learned')")
     parser.add_argument('--eval-every', type=common.count, default=defaults.eval_every)
     parser.add_argument('--eval-episodes', type=common.count, default=defaults.eval_episodes)
     parser.add_argument('--network-episodes', type=common.count, default=defaults.network_episodes)
@@ -49,9 +54,9 @@ def main(argv=None):
     try:
         config = in_network.InNetworkConfig(
             concepts=args.concepts, rounds=args.rounds, steps=args.steps, handoff_share=args.handoff_share,
-            eval_every=args.eval_every, eval_episodes=args.eval_episodes, network_episodes=args.network_episodes,
-            network_seed=args.network_seed, ship_episodes=args.ship_episodes, start_weights=args.start_weights,
-            workers=args.workers, successor_bonus=args.successor_bonus)
+            handoff_concepts=args.handoff_concepts, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
+            network_episodes=args.network_episodes, network_seed=args.network_seed, ship_episodes=args.ship_episodes,
+            start_weights=args.start_weights, workers=args.workers, successor_bonus=args.successor_bonus)
         state = in_network.InNetworkTraining(args.out, config, args.seed).run(progress_bar=not args.no_progress)
     except ValueError as e:
         parser.error(str(e))

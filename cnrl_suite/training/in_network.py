@@ -20,7 +20,6 @@ the steps it finished and resumes the running one from its training checkpoint.
 
 import dataclasses
 import os
-import shutil
 from typing import Optional, Tuple
 
 from cnrl_suite import evaluation
@@ -46,6 +45,9 @@ class InNetworkConfig:
     # TRPO samples each concept trains for in a step, and the share of its resets from the network.
     steps: int = 300_000
     handoff_share: float = 1.0
+    # The concepts of the network that hands over in training: 'learned' (the weights being tuned) or, as
+    # a tiny test run does over untrained weights, 'scripted'. The deciding evaluation is always learned.
+    handoff_concepts: str = 'learned'
     # Its training evaluations (on the same starts): updates between them and episodes.
     eval_every: int = 25
     eval_episodes: int = 50
@@ -67,7 +69,8 @@ class InNetworkConfig:
         rounds=configs.COUNT, steps=configs.COUNT, handoff_share=configs.Bound(0.0, 1.0, low_open=True),
         eval_every=configs.COUNT, eval_episodes=configs.COUNT, network_episodes=configs.COUNT,
         network_seed=configs.Bound(0, configs.SEED_LIMIT, high_open=True), ship_episodes=configs.COUNT,
-        workers=configs.at_least(0), successor_bonus=configs.NON_NEGATIVE)
+        workers=configs.at_least(0), successor_bonus=configs.NON_NEGATIVE,
+        handoff_concepts=configs.one_of(*library.CONCEPT_SOURCES))
 
     def __post_init__(self):
         configs.check_fields(self)
@@ -80,13 +83,20 @@ class InNetworkConfig:
                 raise ValueError(f'{self.start_weights} holds no {name}.npz to start {name} from')
 
     def settings(self, seed: int) -> dict:
-        """What a resume must match (the workers may differ). No successor bonus is left out, so that
-        runs from before it existed still resume."""
+        """What a resume must match (the workers may differ). No successor bonus and learned hand-offs
+        are left out, so that runs from before those fields existed still resume."""
         fields = dataclasses.asdict(self)
         del fields['workers']
         if not self.successor_bonus:
             del fields['successor_bonus']
+        if self.handoff_concepts == 'learned':
+            del fields['handoff_concepts']
         return dict(fields, concepts=list(self.concepts), seed=seed)
+
+
+def step_seed(seed: int, round_index: int, concept: str) -> int:
+    """The TRPO seed of `concept`'s step in round `round_index` of a run seeded `seed`."""
+    return seeding.derive(seed, 'stage', round_index, learned.CONTROL_CONCEPTS.index(concept))
 
 
 class InNetworkTraining:
@@ -124,8 +134,7 @@ class InNetworkTraining:
             for suffix in ('.npz', '.json'):
                 path = os.path.join(source, name + suffix)
                 if os.path.exists(path):
-                    shutil.copyfile(path, os.path.join(dest, name + suffix + '.tmp'))
-                    os.replace(os.path.join(dest, name + suffix + '.tmp'), os.path.join(dest, name + suffix))
+                    shipping.copy_atomically(path, os.path.join(dest, name + suffix))
 
     @property
     def successes(self) -> int:
@@ -154,12 +163,11 @@ class InNetworkTraining:
             concept, self.config.steps, task_overrides=learned.trained_overrides(self.weights, concept),
             workers=self.config.workers, eval_every=self.config.eval_every, eval_episodes=self.config.eval_episodes,
             init_from=os.path.join(self.weights, f'{concept}.npz'), network_handoffs=self.config.handoff_share,
-            handoff_weights=self.weights,
+            handoff_weights=self.weights, handoff_concepts=self.config.handoff_concepts,
             successor_bonus=self.config.successor_bonus if concept in successor_bonus.CONCEPTS_WITH_SUCCESSORS else 0.0)
         run_dir = self.path('runs', name)
         result = concept_training.train_concept(training, out_dir=run_dir, progress_bar=progress_bar,
-                                                seed=seeding.derive(self.seed, 'stage', round_index,
-                                                                  learned.CONTROL_CONCEPTS.index(concept)))
+                                                seed=step_seed(self.seed, round_index, concept))
         candidate = self.path('candidates', name)
         self._copy_weights(self.weights, candidate)
         shipping.ship_concept(run_dir, candidate, episodes=self.config.ship_episodes)
@@ -169,6 +177,7 @@ class InNetworkTraining:
             self._copy_weights(candidate, self.weights)
         self.state['steps'].append(dict(
             round=round_index, concept=concept, run=run_dir, network=network, kept=kept,
-            training_final_success=result.final_success_rate, training_wall_seconds=round(
+            training_env_steps=result.env_steps, training_final_success=result.final_success_rate,
+            training_wall_seconds=round(
                 runs.read_json(os.path.join(run_dir, runs.PROGRESS_FILE))['wall_seconds'])))
         self._save()

@@ -10,6 +10,7 @@ import subprocess
 
 from cnrl_suite import evaluation
 from cnrl_suite import recipes
+from cnrl_suite.training import cloning
 from cnrl_suite.training import runs
 from tasks.shared import recorded_starts
 
@@ -28,6 +29,30 @@ def _evaluation_command(concept, weights, episodes, seed, overrides) -> str:
     for key, value in overrides.items():
         words += ['--set', f'{key}={value!r}']
     return ' '.join(words)
+
+
+def copy_atomically(source: str, dest: str) -> None:
+    """`source` copied to `dest`, which holds the old file or the new one whenever the copy is killed."""
+    shutil.copyfile(source, dest + '.tmp')
+    os.replace(dest + '.tmp', dest)
+
+
+def ship_clone(clone_dir: str, dest: str) -> dict:
+    """Copies a `clone_concept` run's `clone.npz` to `dest/<concept>.npz` and writes `dest/<concept>.json`:
+    its `clone.json` (command, settings, demonstrations, fits and the clone's evaluation), where it came
+    from and the code's commit. Returns that provenance."""
+    path = os.path.join(clone_dir, cloning.PROVENANCE_FILE)
+    if not os.path.exists(path):
+        raise ValueError(f'{clone_dir} holds no finished clone_concept run (no {cloning.PROVENANCE_FILE})')
+    provenance = runs.read_json(path)
+    concept = provenance['concept']
+    os.makedirs(dest, exist_ok=True)
+    copy_atomically(os.path.join(clone_dir, cloning.CLONE_FILE), os.path.join(dest, f'{concept}.npz'))
+    provenance.update(weights=f'{concept}.npz (agents.trpo checkpoint: policy, value function, observation '
+                      'normalizer, fitted to the scripted concept)',
+                      checkpoint=f'{cloning.CLONE_FILE} of {clone_dir}', code_commit=_commit())
+    runs.write_json_atomically(os.path.join(dest, f'{concept}.json'), provenance)
+    return provenance
 
 
 def ship_concept(run_dir: str, dest: str, checkpoint: str = 'last', episodes: int = 100, seed: int = 0) -> dict:
@@ -52,8 +77,7 @@ def ship_concept(run_dir: str, dest: str, checkpoint: str = 'last', episodes: in
     source = os.path.join(run_dir, 'trpo.npz' if checkpoint == 'last' else 'best.npz')
     os.makedirs(dest, exist_ok=True)
     weights = os.path.join(dest, f'{concept}.npz')
-    shutil.copyfile(source, weights + '.tmp')
-    os.replace(weights + '.tmp', weights)
+    copy_atomically(source, weights)
     measured = evaluation.evaluate_concept_checkpoint(concept, os.path.relpath(weights), episodes, seed,
                                                       overrides)
     provenance = dict(

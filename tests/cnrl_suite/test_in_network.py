@@ -18,7 +18,7 @@ class _Steps:
     """Stands in for training, shipping and the network's evaluation: each evaluation's successes in turn."""
 
     def __init__(self, monkeypatch, successes):
-        self.successes, self.trained, self.bonuses = list(successes), [], []
+        self.successes, self.trained, self.bonuses, self.handoff_concepts = list(successes), [], [], []
         monkeypatch.setattr(in_network.concept_training, 'train_concept', self._train)
         monkeypatch.setattr(in_network.shipping, 'ship_concept', lambda run, dest, episodes: None)
         monkeypatch.setattr(in_network.InNetworkTraining, '_evaluate', self._evaluate)
@@ -27,10 +27,11 @@ class _Steps:
         del progress_bar, seed  # Unused.
         self.trained.append(config.concept)
         self.bonuses.append(config.successor_bonus)
+        self.handoff_concepts.append(config.handoff_concepts)
         os.makedirs(out_dir, exist_ok=True)
         with open(os.path.join(out_dir, 'progress.json'), 'w') as f:
             json.dump(dict(wall_seconds=1.0), f)
-        return type('Result', (), dict(final_success_rate=1.0))()
+        return type('Result', (), dict(final_success_rate=1.0, env_steps=1024))()
 
     def _evaluate(self, weights_dir):
         del weights_dir  # Unused.
@@ -75,7 +76,18 @@ def test_a_successor_bonus_goes_to_every_concept_but_stack_and_only_then_into_th
     assert 'successor_bonus' not in in_network.InNetworkConfig().settings(0)  # Older runs still resume.
 
 
+def test_the_scripted_network_can_hand_over_and_is_then_in_the_settings(monkeypatch, tmp_path):
+    steps = _Steps(monkeypatch, [980, 979, 978])
+    config = in_network.InNetworkConfig(concepts=('stack', 'lift'), rounds=1, handoff_concepts='scripted')
+    state = in_network.InNetworkTraining(str(tmp_path), config, seed=0).run()
+    assert steps.handoff_concepts == ['scripted', 'scripted']
+    assert [s['training_env_steps'] for s in state['steps']] == [1024, 1024]
+    assert state['settings']['handoff_concepts'] == 'scripted'
+    assert 'handoff_concepts' not in in_network.InNetworkConfig().settings(0)  # Older runs still resume.
+
+
 @pytest.mark.parametrize('fields, message', [
+    (dict(handoff_concepts='random'), 'handoff_concepts'),
     (dict(successor_bonus=-1.0), 'successor_bonus'),
     (dict(concepts=('stack', 'stack')), 'at most once'),
     (dict(concepts=('staging_2',)), 'at most once'),

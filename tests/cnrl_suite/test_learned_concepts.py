@@ -1,10 +1,12 @@
-"""Shipped weights: they load as concepts, solve their own tasks, and run in a network."""
+"""Shipped weights: they load as concepts, solve their own tasks (Lift the network's hand-offs), and run in a
+network."""
 
 import os
 
 import numpy as np
 import pytest
 
+from cnrl_suite import handoff_starts
 from cnrl_suite import hierarchy
 from cnrl_suite import learned
 from cnrl_suite import library
@@ -13,14 +15,25 @@ import tasks
 from tasks import stack
 
 
-@pytest.mark.parametrize('name', ['stack', 'orient', 'lift'])
-def test_shipped_policy_solves_its_task(name):
+def _shipped_policy(name):
     overrides = learned.trained_overrides(learned.WEIGHTS_DIR, name)
     definition = tasks.make_definition(name, **overrides)  # Its state options, as it was trained.
-    policy = learned.load_trpo_policy(os.path.join(learned.WEIGHTS_DIR, f'{name}.npz'), definition)
-    result = evaluation.evaluate_concept(policy._actor, definition.name, episodes=10, seed=123,
-                                         overrides=overrides)
+    return learned.load_trpo_policy(os.path.join(learned.WEIGHTS_DIR, f'{name}.npz'), definition), overrides
+
+
+@pytest.mark.parametrize('name', ['stack', 'orient'])
+def test_shipped_policy_solves_its_task(name):
+    policy, overrides = _shipped_policy(name)
+    result = evaluation.evaluate_concept(policy._actor, name, episodes=10, seed=123, overrides=overrides)
     assert result.success_rate >= 0.9, result.outcomes  # 100 of 100 each in assets/weights/<name>.json's evaluation.
+
+
+def test_shipped_lift_solves_the_network_s_hand_offs():
+    # Fitted and fine-tuned where the network hands Lift over (its own task's starts are others).
+    policy, overrides = _shipped_policy('lift')
+    environment = handoff_starts.NetworkHandoffs('lift').apply(tasks.load('lift', seed=123, **overrides))
+    result = evaluation.evaluate_concept(policy._actor, 'lift', episodes=10, seed=123, environment=environment)
+    assert result.success_rate >= 0.9, result.outcomes
 
 
 def test_mixed_network_uses_shipped_weights_without_glue():

@@ -8,6 +8,9 @@ import pytest
 
 from cnrl_suite import learned
 from cnrl_suite import recipes
+from cnrl_suite import training
+from cnrl_suite.training import in_network
+from launch import clone_concept
 from launch import handoffs
 from launch import train_concept
 
@@ -21,7 +24,7 @@ def _flags(command, parser):
     return parser.parse_args(shlex.split(command)[3:])
 
 
-@pytest.mark.parametrize('recipe', recipes.CONCEPTS, ids=lambda r: r.concept)
+@pytest.mark.parametrize('recipe', [recipes.ORIENT, recipes.STACK], ids=lambda r: r.concept)
 def test_each_shipped_concept_was_trained_with_its_recipe(recipe):
     provenance = _provenance(recipe.concept)
     (command,) = provenance['commands']
@@ -33,6 +36,30 @@ def test_each_shipped_concept_was_trained_with_its_recipe(recipe):
     assert recipes.matches(recipe, dict(concept=recipe.concept, overrides=provenance['overrides'],
                                         trpo_overrides=provenance['trpo_overrides'],
                                         replay_failed_starts=flags.replay_failed_starts))
+
+
+def test_the_shipped_lift_is_the_clone_recipe_fine_tuned_with_the_in_network_recipe():
+    provenance = _provenance('lift')
+    (command,) = provenance['commands']  # The in-network step's `train_concept(...)` call, as Python.
+    config, seed = eval(command, {'train_concept': lambda config, seed: (config, seed),  # pylint: disable=eval-used
+                                  'ConceptTrainingConfig': training.ConceptTrainingConfig})
+    recipe = recipes.LIFT_IN_NETWORK
+    assert recipe.concepts == ('lift',) and recipe.rounds == 1
+    assert seed == in_network.step_seed(recipe.shipped_seed, 0, 'lift')
+    assert (config.concept, config.steps, config.network_handoffs) == ('lift', recipe.steps, 1.0)
+    assert (config.eval_every, config.eval_episodes) == (recipe.eval_every, recipe.eval_episodes)
+    assert dict(config.task_overrides) == dict(recipes.LIFT.task_overrides) == provenance['overrides']
+    assert config.init_from == provenance['init_from'] and config.handoff_weights == os.path.dirname(config.init_from)
+
+    clone = provenance['init_from_provenance']
+    (clone_command,) = clone['commands']
+    flags = _flags(clone_command, clone_concept._parser())  # pylint: disable=protected-access
+    clone_recipe = recipes.LIFT_CLONE
+    assert (flags.concept, flags.episodes, flags.seed, flags.network_handoffs, flags.eval_episodes) == (
+        clone_recipe.concept, clone_recipe.episodes, clone_recipe.shipped_seed, clone_recipe.network_handoffs,
+        clone_recipe.eval_episodes)
+    assert clone['settings']['trpo_overrides'] == dict(recipes.LIFT.trpo_overrides)  # The Lift recipe's config.
+    assert clone['overrides'] == dict(recipes.LIFT.task_overrides)
 
 
 def test_the_shipped_stack_starts_were_recorded_with_the_hand_off_recipe():

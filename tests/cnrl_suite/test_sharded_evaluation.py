@@ -22,19 +22,20 @@ def test_shards_are_contiguous_and_cover_every_episode_once():
 
 
 def test_a_shard_starting_at_episode_k_runs_the_serial_runs_episode_k():
-    # Episode 140 at seed 2000 fails (Lift tips the prism): its record carries a cause and its ends.
+    # Episode 41 at seed 2000 fails (Staging-2 puts the prism on the table): its record carries a cause
+    # and its ends.
     network = library.build('multilevel', 'learned')
-    serial = evaluation.run_episodes(network, seed=2000, first=0, count=142)
-    shard = evaluation.run_episodes(network, seed=2000, first=139, count=3)
-    assert [dataclasses.asdict(r) for r in shard] == [dataclasses.asdict(r) for r in serial[139:]]
-    assert [r.index for r in shard] == [139, 140, 141]
-    assert shard[1].cause == 'lift: prism_tipped' and not shard[1].success
-    assert hierarchy.loop_at_episode(network, 2000, 140).run_episode().env_steps == shard[1].env_steps
+    serial = evaluation.run_episodes(network, seed=2000, first=0, count=43)
+    shard = evaluation.run_episodes(network, seed=2000, first=40, count=3)
+    assert [dataclasses.asdict(r) for r in shard] == [dataclasses.asdict(r) for r in serial[40:]]
+    assert [r.index for r in shard] == [40, 41, 42]
+    assert shard[1].cause == 'staging_2: prism_touched_table' and not shard[1].success
+    assert hierarchy.loop_at_episode(network, 2000, 41).run_episode().env_steps == shard[1].env_steps
     # Records merge in episode order, whichever worker returned them first.
-    split = serial[:139] + shard
+    split = serial[:40] + shard
     merged = evaluation.summarize(list(reversed(split)), seed=2000, wall_seconds=1.0)
     whole = evaluation.summarize(serial, seed=2000, wall_seconds=2.0)
-    assert _result(merged) == _result(whole) and whole.failed_episodes[0]['episode'] == 140
+    assert _result(merged) == _result(whole) and whole.failed_episodes[0]['episode'] == 41
     with pytest.raises(ValueError, match='not episodes 0, 1, ...'):
         evaluation.summarize(split[1:], seed=2000, wall_seconds=1.0)
 

@@ -1,5 +1,5 @@
-"""End-to-end: clone the scripted Lift from a few demonstrations, then fine-tune the clone with TRPO and
-ship it with its provenance."""
+"""End-to-end: clone the scripted Lift from a few demonstrations, ship the clone, fine-tune it with TRPO
+and ship that with its provenance."""
 
 import json
 import os
@@ -7,6 +7,9 @@ import subprocess
 import sys
 
 import pytest
+
+from cnrl_suite import learned
+from cnrl_suite.training import shipping
 
 _REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -33,6 +36,15 @@ def test_clone_concept_learns_the_scripted_lift_and_fine_tunes(tmp_path):
     assert result['wall_seconds'] > 0 and (out / 'demonstrations.npz').exists()
     again = _run('launch.clone_concept', *args)  # Started again: the same demonstrations, the same clone.
     assert again.stdout == cloned.stdout
+
+    shipped = tmp_path / 'clone-weights'  # The clone itself as a network's Lift.
+    provenance = shipping.ship_clone(str(out), str(shipped))
+    assert (shipped / 'lift.npz').read_bytes() == (out / 'clone.npz').read_bytes()
+    assert json.loads((shipped / 'lift.json').read_text()) == provenance
+    assert provenance['commands'] == result['commands'] and provenance['evaluation'] == result['evaluation']
+    assert learned.trained_overrides(str(shipped), 'lift') == result['overrides']
+    with pytest.raises(ValueError, match='holds no finished clone_concept run'):
+        shipping.ship_clone(str(tmp_path), str(shipped))
 
     tuned = tmp_path / 'tuned'
     _run('launch.train_concept', '--concept', 'lift', '--steps', '1024', '--seed', '0', '--out', str(tuned),

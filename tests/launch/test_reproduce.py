@@ -9,6 +9,7 @@ import time
 
 import pytest
 
+from cnrl_suite import recipes
 from cnrl_suite import reproduce
 from launch import reproduce as reproduce_launcher
 
@@ -39,7 +40,7 @@ def test_a_smoke_run_killed_in_a_stage_resumes_and_skips_the_finished_ones(tmp_p
     resumed = subprocess.run(command, cwd=_REPO, env=env, check=True, capture_output=True, text=True,
                              timeout=600)
     for number, stage in enumerate(reproduce.STAGES, start=1):
-        skipped = f'[{number}/8] {stage}: finished earlier, skipped' in resumed.stdout
+        skipped = f'[{number}/{len(reproduce.STAGES)}] {stage}: finished earlier, skipped' in resumed.stdout
         assert skipped == (stage in killed['stages']), stage
     if 'lift' not in killed['stages']:
         assert 'resuming from' in resumed.stdout  # Lift went on from its checkpoint.
@@ -54,9 +55,13 @@ def test_a_smoke_run_killed_in_a_stage_resumes_and_skips_the_finished_ones(tmp_p
     report = (out / 'report.md').read_text()
     assert '| orient | 2,048 samples |' in report and 'raw MuJoCo ceiling' in report
     provenance = json.loads((out / 'weights' / 'lift.json').read_text())
-    assert provenance['recipe'] == 'lift'
+    clone = provenance['init_from_provenance'] if state['stages']['lift_in_network']['kept'] else provenance
+    assert clone['commands'][0].startswith('launch.reproduce stage lift_clone')
+    assert clone['settings']['trpo_overrides'] == dict(recipes.LIFT.trpo_overrides)  # The Lift recipe's.
+    assert clone['overrides'] == dict(recipes.LIFT.task_overrides)
+    assert '| lift_in_network | 2,048 samples |' in report
     again = subprocess.run(command, cwd=_REPO, env=env, check=True, capture_output=True, text=True, timeout=600)
-    assert again.stdout.count('finished earlier, skipped') == 8
+    assert again.stdout.count("finished earlier, skipped") == len(reproduce.STAGES)
 
 
 @pytest.mark.parametrize('argv, message', [
