@@ -9,11 +9,11 @@ network under this run's Orient and Lift, Stack on them, the scripted Lift clone
 hands Lift over (it replaces the Lift), that clone fine-tuned inside the network (kept if the network
 does better), the Grasp selector, the root over it, two 500-episode evaluations of the network (masking
 children outside their regions, and without masks, as the paper evaluated) on a seed no training drew,
-and the report. Each stage runs its recipe
-(`cnrl_suite.recipes`) into `DIR/runs/<stage>`; trained concepts go to `DIR/weights/`, where the later
-stages read them. `DIR/pipeline.json` records each finished stage (atomically), so a run started again
-skips the finished stages and resumes the running one from its last checkpoint: a training stage from
-its own, the others (recording starts, evaluating, reporting) from their beginning.
+and the report. Each stage runs its recipe (`cnrl_suite.recipes`) into `DIR/runs/<stage>`; trained
+concepts go to `DIR/weights/`, where the later stages read them. `DIR/pipeline.json` records each
+finished stage (atomically), so a run started again skips the finished stages and resumes the running
+one from its last checkpoint: a training stage from its own, the others (recording starts, evaluating,
+reporting) from their beginning.
 """
 
 import dataclasses

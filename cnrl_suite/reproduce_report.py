@@ -66,7 +66,7 @@ def _stage_rows(state):
                     f'{100 * record["final_success_rate"]:.0f}% at its last evaluation')
         elif stage == 'lift_clone':
             done = (f'{record["demonstrations"]:,} scripted episodes of {record["episodes"]:,}', '',
-                    f'{100 * record["success_rate"]:.0f}% of {record["eval_episodes"]} hand-offs')
+                    f'{round(record["success_rate"] * record["eval_episodes"])} of {record["eval_episodes"]} hand-offs')
         elif stage == 'lift_in_network':
             kept = 'kept' if record['kept'] else 'not kept'
             done = (f'{_count(record["env_steps"])} samples', '',

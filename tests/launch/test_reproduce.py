@@ -59,9 +59,16 @@ def test_a_smoke_run_killed_in_a_stage_resumes_and_skips_the_finished_ones(tmp_p
     assert clone['commands'][0].startswith('launch.reproduce stage lift_clone')
     assert clone['settings']['trpo_overrides'] == dict(recipes.LIFT.trpo_overrides)  # The Lift recipe's.
     assert clone['overrides'] == dict(recipes.LIFT.task_overrides)
-    assert '| lift_in_network | 2,048 samples |' in report
+    assert '| lift_in_network | 2,048 samples |' in report and ' of 2 hand-offs |' in report
     again = subprocess.run(command, cwd=_REPO, env=env, check=True, capture_output=True, text=True, timeout=600)
     assert again.stdout.count("finished earlier, skipped") == len(reproduce.STAGES)
+
+
+def test_every_stage_has_its_own_seed_number():
+    assert sorted(reproduce.SEED_NUMBERS) == sorted(reproduce.STAGES) == sorted(reproduce.NEEDS)
+    assert len(set(reproduce.SEED_NUMBERS.values())) == len(reproduce.STAGES)
+    pipeline = reproduce.Pipeline('unused', seed=0)
+    assert len({pipeline.stage_seed(stage) for stage in reproduce.STAGES}) == len(reproduce.STAGES)
 
 
 @pytest.mark.parametrize('argv, message', [
