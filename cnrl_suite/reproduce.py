@@ -238,7 +238,8 @@ class Pipeline:
     def _lift_clone(self) -> dict:
         """The scripted Lift's successful episodes from the network's hand-offs (under this run's Orient),
         fitted into a TRPO policy of the Lift recipe's config; it replaces the Lift in the weights."""
-        recipe, lift, b = recipes.LIFT_CLONE, recipes.concept_recipe('lift'), self.budget
+        recipe, b = recipes.LIFT_CLONE, self.budget
+        lift = recipes.concept_recipe(recipe.concept)
         config = training.ConceptCloningConfig(
             recipe.concept, episodes=b.clone_episodes or recipe.episodes, task_overrides=lift.task_overrides,
             network_handoffs=recipe.network_handoffs, handoff_weights=self.weights_dir,
@@ -266,10 +267,7 @@ class Pipeline:
         run = in_network.InNetworkTraining(self.path('runs', 'lift_in_network'), config,
                                            self.stage_seed('lift_in_network'))
         state = run.run(progress_bar=True)
-        for concept in recipe.concepts:
-            for suffix in ('.npz', '.json'):
-                shipping.copy_atomically(run.path('weights', concept + suffix),
-                                         os.path.join(self.weights_dir, concept + suffix))
+        in_network.copy_weights(run.weights, self.weights_dir)  # The kept weights (a copy of ours where none was).
         return dict(env_steps=sum(s['training_env_steps'] for s in state['steps']),
                     network_episodes=config.network_episodes, network_seed=config.network_seed,
                     network_before=state['start']['network']['successes'], network_after=run.successes,

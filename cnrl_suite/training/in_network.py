@@ -94,6 +94,16 @@ class InNetworkConfig:
         return dict(fields, concepts=list(self.concepts), seed=seed)
 
 
+def copy_weights(source: str, dest: str) -> None:
+    """The control concepts' `.npz` and `.json` of `source` into `dest`, each file atomically."""
+    os.makedirs(dest, exist_ok=True)
+    for name in learned.CONTROL_CONCEPTS:
+        for suffix in ('.npz', '.json'):
+            path = os.path.join(source, name + suffix)
+            if os.path.exists(path):
+                shipping.copy_atomically(path, os.path.join(dest, name + suffix))
+
+
 def step_seed(seed: int, round_index: int, concept: str) -> int:
     """The TRPO seed of `concept`'s step in round `round_index` of a run seeded `seed`."""
     return seeding.derive(seed, 'stage', round_index, learned.CONTROL_CONCEPTS.index(concept))
@@ -127,15 +137,6 @@ class InNetworkTraining:
         return dict(successes=measured.successes, failures_by_concept=measured.failures_by_concept,
                     failure_causes=measured.failure_causes, wall_seconds=round(measured.wall_seconds, 1))
 
-    def _copy_weights(self, source: str, dest: str) -> None:
-        """The control concepts' `.npz` and `.json` of `source` into `dest`, each file atomically."""
-        os.makedirs(dest, exist_ok=True)
-        for name in learned.CONTROL_CONCEPTS:
-            for suffix in ('.npz', '.json'):
-                path = os.path.join(source, name + suffix)
-                if os.path.exists(path):
-                    shipping.copy_atomically(path, os.path.join(dest, name + suffix))
-
     @property
     def successes(self) -> int:
         """The kept network's successes in the deciding evaluation."""
@@ -145,7 +146,7 @@ class InNetworkTraining:
     def run(self, progress_bar: bool = False) -> dict:
         """Runs every step not yet finished; returns the state (`in_network.json`)."""
         if self.state['start'] is None:
-            self._copy_weights(self.config.start_weights, self.weights)
+            copy_weights(self.config.start_weights, self.weights)
             self.state['start'] = dict(weights=self.config.start_weights, network=self._evaluate(self.weights),
                                        digests=learned.weights_digests(self.weights))
             self._save()
@@ -169,12 +170,12 @@ class InNetworkTraining:
         result = concept_training.train_concept(training, out_dir=run_dir, progress_bar=progress_bar,
                                                 seed=step_seed(self.seed, round_index, concept))
         candidate = self.path('candidates', name)
-        self._copy_weights(self.weights, candidate)
+        copy_weights(self.weights, candidate)
         shipping.ship_concept(run_dir, candidate, episodes=self.config.ship_episodes)
         network = self._evaluate(candidate)
         kept = network['successes'] > self.successes
         if kept:
-            self._copy_weights(candidate, self.weights)
+            copy_weights(candidate, self.weights)
         self.state['steps'].append(dict(
             round=round_index, concept=concept, run=run_dir, network=network, kept=kept,
             training_env_steps=result.env_steps, training_final_success=result.final_success_rate,

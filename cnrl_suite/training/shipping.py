@@ -8,6 +8,7 @@ import os
 import shutil
 import subprocess
 
+from agents import checkpointing
 from cnrl_suite import evaluation
 from cnrl_suite import recipes
 from cnrl_suite.training import cloning
@@ -32,9 +33,9 @@ def _evaluation_command(concept, weights, episodes, seed, overrides) -> str:
 
 
 def copy_atomically(source: str, dest: str) -> None:
-    """`source` copied to `dest`, which holds the old file or the new one whenever the copy is killed."""
-    shutil.copyfile(source, dest + '.tmp')
-    os.replace(dest + '.tmp', dest)
+    """`source` copied to `dest` by `checkpointing.write_atomically`: the old file or the new one, never torn."""
+    with open(source, 'rb') as f:
+        checkpointing.write_atomically(dest, lambda out: shutil.copyfileobj(f, out))
 
 
 def ship_clone(clone_dir: str, dest: str) -> dict:

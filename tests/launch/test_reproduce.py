@@ -61,7 +61,7 @@ def test_a_smoke_run_killed_in_a_stage_resumes_and_skips_the_finished_ones(tmp_p
     assert clone['overrides'] == dict(recipes.LIFT.task_overrides)
     assert '| lift_in_network | 2,048 samples |' in report and ' of 2 hand-offs |' in report
     again = subprocess.run(command, cwd=_REPO, env=env, check=True, capture_output=True, text=True, timeout=600)
-    assert again.stdout.count("finished earlier, skipped") == len(reproduce.STAGES)
+    assert again.stdout.count('finished earlier, skipped') == len(reproduce.STAGES)
 
 
 def test_every_stage_has_its_own_seed_number():
