@@ -18,6 +18,7 @@ from tasks import grasp_and_stack
 from tasks import lift
 from tasks import orient
 from tasks import stack
+from tasks.shared import constants
 from tasks.shared import geometry
 
 NETWORKS = ('flat', 'multilevel')
@@ -48,6 +49,13 @@ REGIONS = ('deployment', 'training')
 # to 25 cm away, where it fails more often. Deployed, it may start within 8 cm, and run as trained.
 STACK_START_DISTANCE = 0.08
 DEPLOYMENT_START_CHANGES = {'stack': {'d_max': STACK_START_DISTANCE}}
+
+# How the fingers hold the lifted prism in a network, from Staging-2's carry to Stack's end: 'firm' at
+# the actuators' torque cap (our choice since version 0.17), or 'moderate', the grip of Stack's task
+# (`StackConfig.finger_close_command`), which Stack was trained with. The policies are unchanged.
+GRIPS = ('firm', 'moderate')
+GRIP_COMMANDS = {'firm': constants.FINGER_FULL_GRIP_COMMAND, 'moderate': stack.StackConfig().finger_close_command}
+HOLDING_CONCEPTS = ('staging_2', 'stack')  # The concepts whose fingers `grip` sets.
 
 
 def staging_concepts():
@@ -93,6 +101,16 @@ def control_concepts(source: str, regions: str = 'deployment', weights_dir: Opti
                 concept.validity = validity.ValidityRegion(
                     concept.definition, start_changes=DEPLOYMENT_START_CHANGES[concept.name])
     return out
+
+
+def hold_with(nodes, grip: str):
+    """`nodes` with the holding concepts' fingers closing as `grip` (`GRIPS`) says."""
+    if grip not in GRIPS:
+        raise ValueError(f'unknown grip {grip!r}; valid grips are {", ".join(GRIPS)}')
+    for node in nodes:
+        if node.name in HOLDING_CONCEPTS:
+            node.action_transform = transforms.concept_action_with_grip(node.definition, GRIP_COMMANDS[grip])
+    return nodes
 
 
 def _first_legal(preferences, children, legal):
@@ -167,12 +185,12 @@ def _invalid_child(invalid_child, selector: str) -> str:
 
 def multilevel(concept_source: str = 'scripted', root_policy=None, grasp_policy=None,
                invalid_child='mask', regions='deployment', weights_dir: Optional[str] = None,
-               recovery: bool = False) -> network_module.ConceptNetwork:
+               recovery: bool = False, grip: str = 'firm') -> network_module.ConceptNetwork:
     """The paper's two-level network. Policies default to the fixed rules; `invalid_child` is 'mask'
     or 'noop' for both selectors, or {selector name: mode} (those left out mask); `regions` is
     'deployment' or 'training' (`REGIONS`); learned concepts come from `weights_dir` (default the
     shipped ones); `recovery` adds Release as the root's last child, which the rule chooses wherever
-    it may start."""
+    it may start; `grip` is how Staging-2 and Stack hold the prism (`GRIPS`)."""
     children = root_children('multilevel', recovery)
     grasp_policy = grasp_policy or rule_selector(
         GRASP_CHILDREN, lambda world, legal: _first_legal(_grasp_order(world), GRASP_CHILDREN, legal))
@@ -188,14 +206,14 @@ def multilevel(concept_source: str = 'scripted', root_policy=None, grasp_policy=
         *([release_concept()] if recovery else []),
         *control_concepts(concept_source, regions, weights_dir),
     ]
-    return network_module.ConceptNetwork(ROOT, nodes)
+    return network_module.ConceptNetwork(ROOT, hold_with(nodes, grip))
 
 
 def flat(concept_source: str = 'scripted', root_policy=None, invalid_child='mask',
          regions='deployment', weights_dir: Optional[str] = None,
-         recovery: bool = False) -> network_module.ConceptNetwork:
+         recovery: bool = False, grip: str = 'firm') -> network_module.ConceptNetwork:
     """The paper's single-level network: one selector over all five control concepts (and Release
-    with `recovery`, as in `multilevel`)."""
+    with `recovery`, and the holding concepts' `grip`, as in `multilevel`)."""
     children = root_children('flat', recovery)
     root_policy = root_policy or rule_selector(children, _root_rule(children, _grasp_order, recovery))
     nodes = [
@@ -206,7 +224,7 @@ def flat(concept_source: str = 'scripted', root_policy=None, invalid_child='mask
         *([release_concept()] if recovery else []),
         *control_concepts(concept_source, regions, weights_dir),
     ]
-    return network_module.ConceptNetwork(ROOT, nodes)
+    return network_module.ConceptNetwork(ROOT, hold_with(nodes, grip))
 
 
 def selector_state() -> transforms.Transformation:

@@ -73,6 +73,25 @@ def concept_action(definition) -> Transformation:
                           definition.action_spec(), JOINT_VELOCITIES_SPEC)
 
 
+def concept_action_with_grip(definition, finger_command: float) -> Transformation:
+    """`concept_action(definition)` with the fingers closing at `finger_command` instead of the
+    definition's own command: a network holding the prism firmer than the concept's task did, with the
+    concept's policy as it was trained. For concepts whose policies command no finger."""
+    fingers = slice(constants.NUM_ARM_JOINTS, constants.NUM_JOINTS)
+    if any(joint >= constants.NUM_ARM_JOINTS for joint in definition.controlled_joints):
+        raise ValueError(f'{definition.name} commands its fingers itself; its grip cannot be replaced')
+    if not abs(finger_command) <= constants.FINGER_VELOCITY_LIMIT:
+        raise ValueError(f'finger_command must be within +-{constants.FINGER_VELOCITY_LIMIT} rad/s, got '
+                         f'{finger_command}')
+
+    def with_grip(action):
+        velocities = definition.joint_velocities(action)
+        velocities[fingers] = finger_command
+        return velocities
+    return Transformation(f'{definition.name}_action_with_grip', with_grip, definition.action_spec(),
+                          JOINT_VELOCITIES_SPEC)
+
+
 def world_passthrough(name: str) -> Transformation:
     """Hands the whole world state to a controller that computes from it (classical concepts)."""
     return Transformation(f'{name}_world', lambda world, context: world, WORLD_STATE_SPEC,

@@ -132,6 +132,12 @@ def add_regions_argument(parser) -> None:
                              "'training' (each concept's training region)")
 
 
+def add_grip_argument(parser) -> None:
+    parser.add_argument('--grip', choices=library.GRIPS, default='firm',
+                        help="how Staging-2 and Stack hold the prism: 'firm', at the fingers' torque cap "
+                             "(default), or 'moderate', the grip Stack was trained with")
+
+
 def add_checkpoint_arguments(parser) -> None:
     parser.add_argument('--selector-checkpoint', default=None, type=existing_file,
                         help="a train_selector DQN checkpoint for the root (default: the root's rule)")
@@ -144,14 +150,15 @@ def checkpoints_from_arguments(args) -> dict:
 
 
 def add_deployed_network_arguments(parser, concepts_default: str = 'scripted') -> None:
-    """The network a launcher runs: `--network`, `--concepts`, `--invalid-child`, `--regions` and the
-    selectors' checkpoints (`network_from_arguments` builds it)."""
+    """The network a launcher runs: `--network`, `--concepts`, `--invalid-child`, `--regions`, `--recovery`,
+    `--grip` and the selectors' checkpoints (`network_from_arguments` builds it)."""
     add_network_arguments(parser, concepts_default)
     parser.add_argument('--invalid-child', choices=('mask', 'noop'), default='mask')
     add_regions_argument(parser)
     parser.add_argument('--recovery', action='store_true',
                         help='add Release to the root: it opens the hand over a prism tipped in it, so that '
                              'the prism may stand and be grasped again (cnrl_suite.recovery)')
+    add_grip_argument(parser)
     add_checkpoint_arguments(parser)
 
 
@@ -164,7 +171,7 @@ def network_from_arguments(parser, args):
     except (ValueError, checkpointing.CheckpointError) as e:
         parser.error(str(e))
     return library.build(args.network, args.concepts, invalid_child=args.invalid_child, regions=args.regions,
-                         recovery=args.recovery, **policies)
+                         recovery=args.recovery, grip=args.grip, **policies)
 
 
 def policy_summary(args) -> dict:

@@ -1,7 +1,7 @@
 """Where a control concept starts in a concept network, against where its own task starts it.
 
   python -m launch.handoffs --concept stack --network multilevel --concepts learned \
-      --episodes 300 --seed 2000 [--task-episodes 200] [--set KEY=VALUE ...] [--json PATH] \
+      --episodes 300 --seed 2000 [--task-episodes 200] [--set KEY=VALUE ...] [--grip moderate] [--json PATH] \
       [--save-starts FILE.npz] [--selector-checkpoint DQN.npz] [--grasp-checkpoint DQN.npz]
 
 A concept trained in its own task only works in a network if the task's starts cover the states the
@@ -47,6 +47,7 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--seed', type=common.seed, default=2000)
     parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                         help="override a field of the concept's task config (repeatable)")
+    common.add_grip_argument(parser)
     common.add_checkpoint_arguments(parser)
     parser.add_argument('--json', default=None, type=common.output_file)
     parser.add_argument('--save-starts', default=None, type=common.output_file, metavar='FILE.npz',
@@ -92,12 +93,12 @@ def main(argv=None):
                              f"concept's task ({', '.join(learned.CONTROL_CONCEPTS)})")
         policies = learned.dqn_selector_policies(common.checkpoints_from_arguments(args), args.network,
                                                  args.concepts, 'mask')
-        network = library.build(args.network, args.concepts, **policies)
+        network = library.build(args.network, args.concepts, grip=args.grip, **policies)
         compared, recorder = handoffs.compare(args.concept, network, args.episodes, args.seed,
                                               args.task_episodes, overrides)
     except (argparse.ArgumentTypeError, ValueError, TypeError, checkpointing.CheckpointError) as e:
         parser.error(str(e))
-    result = dict(concept=args.concept, network=args.network, concepts=args.concepts,
+    result = dict(concept=args.concept, network=args.network, concepts=args.concepts, grip=args.grip,
                   **common.policy_summary(args), episodes=args.episodes, seed=args.seed,
                   task_overrides=overrides, **compared)
     _print_tables(args, result)

@@ -26,6 +26,9 @@ JOINT_VELOCITY_NOISE = 0.02  # Std of the start joint velocities, in rad/s.
 # Actuator command ranges, in rad/s (dm_control's kinova entities).
 ARM_VELOCITY_LIMITS = np.deg2rad([36., 36., 36., 48., 48., 48.])
 FINGER_VELOCITY_LIMIT = 5.0
+# The finger command at which a closed finger's stall torque reaches the actuators' 1 N m cap (kv 10):
+# the firmest grip the hand has.
+FINGER_FULL_GRIP_COMMAND = 0.1
 NUM_ARM_JOINTS = 6
 NUM_FINGERS = 3
 NUM_JOINTS = NUM_ARM_JOINTS + NUM_FINGERS  # The paper's nine target joint velocities.

@@ -1,0 +1,75 @@
+"""The network's grip: Staging-2 and Stack hold the lifted prism at the fingers' torque cap, their
+policies unchanged."""
+
+import numpy as np
+import pytest
+
+from cnrl_suite import hierarchy
+from cnrl_suite import library
+from cnrl_suite import transforms
+from tasks import lift
+from tasks import orient
+from tasks import stack
+from tasks.shared import constants
+from tasks.shared import geometry
+
+
+def test_the_grip_replaces_only_the_finger_commands():
+    action = np.linspace(-0.5, 0.5, 6)
+    velocities = transforms.concept_action_with_grip(stack.StackConcept(), 0.1)(action)
+    np.testing.assert_array_equal(velocities[:6], action)
+    np.testing.assert_array_equal(velocities[6:], [0.1, 0.1, 0.1])
+
+
+def test_a_concept_that_commands_its_fingers_keeps_them():
+    with pytest.raises(ValueError, match='lift commands its fingers itself'):
+        transforms.concept_action_with_grip(lift.LiftConcept(), 0.1)
+
+
+def test_a_finger_command_beyond_the_actuators_is_refused():
+    with pytest.raises(ValueError, match=r'finger_command must be within \+-5.0 rad/s, got 6.0'):
+        transforms.concept_action_with_grip(stack.StackConcept(), 6.0)
+
+
+@pytest.mark.parametrize('grip, command', [('firm', constants.FINGER_FULL_GRIP_COMMAND),
+                                           ('moderate', stack.StackConfig().finger_close_command)])
+@pytest.mark.parametrize('name', library.NETWORKS)
+def test_the_holding_concepts_close_the_fingers_as_the_grip_says(name, grip, command):
+    network = library.build(name, 'scripted', grip=grip)
+    for concept in library.HOLDING_CONCEPTS:
+        velocities = network[concept].action_transform(np.zeros(6))
+        np.testing.assert_array_equal(velocities[6:], [command] * 3, err_msg=concept)
+    # Orient's open fingers are its own.
+    np.testing.assert_array_equal(network['orient'].action_transform(np.zeros(6)),
+                                  orient.OrientConcept().joint_velocities(np.zeros(6)))
+
+
+def test_an_unknown_grip_is_named():
+    with pytest.raises(ValueError, match="unknown grip 'tight'; valid grips are firm, moderate"):
+        library.build('multilevel', 'scripted', grip='tight')
+
+
+class _StackStart:
+    """Logger keeping the prism's tilt at Stack's first step."""
+
+    def __init__(self):
+        self.tilt = None
+
+    def write(self, event):
+        if event['kind'] == 'step' and event['record'].path[-1] == 'stack' and self.tilt is None:
+            self.tilt = geometry.tilt_degrees(event['world'].prism_xmat)
+
+
+def test_the_firm_grip_turns_a_prism_grasped_off_its_centre_less_and_stacks_it():
+    # Episode 597 at seed 3000: the learned Lift closes 1.9 cm from the prism's centre along its length,
+    # and the prism turns about the finger line on Staging-2's carry. Held as Stack was trained, it
+    # reaches Stack 65 degrees from level and Stack runs out of time; held firmly, it turns less, and
+    # less again in Stack's hands, and is stacked.
+    outcomes, tilts = {}, {}
+    for grip in library.GRIPS:
+        loop = hierarchy.loop_at_episode(library.build('multilevel', 'learned', grip=grip), 3000, 597)
+        loop.logger = start = _StackStart()
+        outcomes[grip] = loop.run_episode().outcome.value
+        tilts[grip] = start.tilt
+    assert outcomes == {'firm': 'success', 'moderate': 'time_limit'}, (outcomes, tilts)
+    assert tilts['moderate'] > 60 and tilts['firm'] < tilts['moderate'] - 5, tilts
