@@ -50,10 +50,11 @@ REGIONS = ('deployment', 'training')
 STACK_START_DISTANCE = 0.08
 DEPLOYMENT_START_CHANGES = {'stack': {'d_max': STACK_START_DISTANCE}}
 
-# How the fingers hold the lifted prism in a network, from Staging-2's carry to Stack's end: 'firm' at
-# the actuators' torque cap (our choice since version 0.17), or 'moderate', the grip of Stack's task
-# (`StackConfig.finger_close_command`), which Stack was trained with. The policies are unchanged.
-GRIPS = ('firm', 'moderate')
+# How the fingers hold the lifted prism in a network, from Staging-2's carry to Stack's end: 'moderate',
+# the grip of Stack's task (`StackConfig.finger_close_command`), which Stack is trained with (the
+# default), or 'firm', at the actuators' torque cap. The policies are unchanged either way; which does
+# better depends on the Stack policy (docs/experiments.md, "Version 0.17").
+GRIPS = ('moderate', 'firm')
 GRIP_COMMANDS = {'firm': constants.FINGER_FULL_GRIP_COMMAND, 'moderate': stack.StackConfig().finger_close_command}
 HOLDING_CONCEPTS = ('staging_2', 'stack')  # The concepts whose fingers `grip` sets.
 
@@ -185,7 +186,7 @@ def _invalid_child(invalid_child, selector: str) -> str:
 
 def multilevel(concept_source: str = 'scripted', root_policy=None, grasp_policy=None,
                invalid_child='mask', regions='deployment', weights_dir: Optional[str] = None,
-               recovery: bool = False, grip: str = 'firm') -> network_module.ConceptNetwork:
+               recovery: bool = False, grip: str = 'moderate') -> network_module.ConceptNetwork:
     """The paper's two-level network. Policies default to the fixed rules; `invalid_child` is 'mask'
     or 'noop' for both selectors, or {selector name: mode} (those left out mask); `regions` is
     'deployment' or 'training' (`REGIONS`); learned concepts come from `weights_dir` (default the
@@ -211,7 +212,7 @@ def multilevel(concept_source: str = 'scripted', root_policy=None, grasp_policy=
 
 def flat(concept_source: str = 'scripted', root_policy=None, invalid_child='mask',
          regions='deployment', weights_dir: Optional[str] = None,
-         recovery: bool = False, grip: str = 'firm') -> network_module.ConceptNetwork:
+         recovery: bool = False, grip: str = 'moderate') -> network_module.ConceptNetwork:
     """The paper's single-level network: one selector over all five control concepts (and Release
     with `recovery`, and the holding concepts' `grip`, as in `multilevel`)."""
     children = root_children('flat', recovery)

@@ -133,9 +133,9 @@ def add_regions_argument(parser) -> None:
 
 
 def add_grip_argument(parser) -> None:
-    parser.add_argument('--grip', choices=library.GRIPS, default='firm',
-                        help="how Staging-2 and Stack hold the prism: 'firm', at the fingers' torque cap "
-                             "(default), or 'moderate', the grip Stack was trained with")
+    parser.add_argument('--grip', choices=library.GRIPS, default='moderate',
+                        help="how Staging-2 and Stack hold the prism: 'moderate', the grip Stack is trained "
+                             "with (default), or 'firm', at the fingers' torque cap")
 
 
 def add_checkpoint_arguments(parser) -> None:

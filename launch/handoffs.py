@@ -1,7 +1,7 @@
 """Where a control concept starts in a concept network, against where its own task starts it.
 
   python -m launch.handoffs --concept stack --network multilevel --concepts learned \
-      --episodes 300 --seed 2000 [--task-episodes 200] [--set KEY=VALUE ...] [--grip moderate] [--json PATH] \
+      --episodes 300 --seed 2000 [--task-episodes 200] [--set KEY=VALUE ...] [--grip firm] [--json PATH] \
       [--save-starts FILE.npz] [--selector-checkpoint DQN.npz] [--grasp-checkpoint DQN.npz]
 
 A concept trained in its own task only works in a network if the task's starts cover the states the

@@ -1,5 +1,5 @@
-"""The network's grip: Staging-2 and Stack hold the lifted prism at the fingers' torque cap, their
-policies unchanged."""
+"""The network's grip: Staging-2 and Stack hold the lifted prism as Stack's task does, or at the fingers'
+torque cap, their policies unchanged."""
 
 import numpy as np
 import pytest
@@ -44,8 +44,14 @@ def test_the_holding_concepts_close_the_fingers_as_the_grip_says(name, grip, com
                                   orient.OrientConcept().joint_velocities(np.zeros(6)))
 
 
+def test_networks_hold_as_stack_was_trained_unless_told():
+    network = library.build('multilevel', 'scripted')
+    np.testing.assert_array_equal(network['stack'].action_transform(np.zeros(6))[6:],
+                                  [stack.StackConfig().finger_close_command] * 3)
+
+
 def test_an_unknown_grip_is_named():
-    with pytest.raises(ValueError, match="unknown grip 'tight'; valid grips are firm, moderate"):
+    with pytest.raises(ValueError, match="unknown grip 'tight'; valid grips are moderate, firm"):
         library.build('multilevel', 'scripted', grip='tight')
 
 

@@ -22,23 +22,22 @@ def test_shards_are_contiguous_and_cover_every_episode_once():
 
 
 def test_a_shard_starting_at_episode_k_runs_the_serial_runs_episode_k():
-    # Episodes 0 and 52 at seed 21000 fail (in 52 Stack runs out of time): their records carry a cause
-    # and their ends.
+    # Episode 41 at seed 2000 fails (Staging-2 puts the prism on the table): its record carries a cause
+    # and its ends.
     network = library.build('multilevel', 'learned')
-    serial = evaluation.run_episodes(network, seed=21000, first=0, count=54)
-    shard = evaluation.run_episodes(network, seed=21000, first=51, count=3)
-    assert [dataclasses.asdict(r) for r in shard] == [dataclasses.asdict(r) for r in serial[51:]]
-    assert [r.index for r in shard] == [51, 52, 53]
-    assert shard[1].cause == 'stack: time_limit' and not shard[1].success
-    assert hierarchy.loop_at_episode(network, 21000, 52).run_episode().env_steps == shard[1].env_steps
+    serial = evaluation.run_episodes(network, seed=2000, first=0, count=43)
+    shard = evaluation.run_episodes(network, seed=2000, first=40, count=3)
+    assert [dataclasses.asdict(r) for r in shard] == [dataclasses.asdict(r) for r in serial[40:]]
+    assert [r.index for r in shard] == [40, 41, 42]
+    assert shard[1].cause == 'staging_2: prism_touched_table' and not shard[1].success
+    assert hierarchy.loop_at_episode(network, 2000, 41).run_episode().env_steps == shard[1].env_steps
     # Records merge in episode order, whichever worker returned them first.
-    split = serial[:51] + shard
-    merged = evaluation.summarize(list(reversed(split)), seed=21000, wall_seconds=1.0)
-    whole = evaluation.summarize(serial, seed=21000, wall_seconds=2.0)
-    assert _result(merged) == _result(whole)
-    assert [f['episode'] for f in whole.failed_episodes] == [0, 52]
+    split = serial[:40] + shard
+    merged = evaluation.summarize(list(reversed(split)), seed=2000, wall_seconds=1.0)
+    whole = evaluation.summarize(serial, seed=2000, wall_seconds=2.0)
+    assert _result(merged) == _result(whole) and whole.failed_episodes[0]['episode'] == 41
     with pytest.raises(ValueError, match='not episodes 0, 1, ...'):
-        evaluation.summarize(split[1:], seed=21000, wall_seconds=1.0)
+        evaluation.summarize(split[1:], seed=2000, wall_seconds=1.0)
 
 
 @pytest.mark.ray

@@ -33,10 +33,10 @@ def _run(*args, env=None):
 def test_evaluate_writes_the_summary(tmp_path):
     out = tmp_path / 'eval.json'
     result = _run('launch.evaluate', '--network', 'flat', '--concepts', 'scripted', '--episodes', '3',
-                  '--seed', '0', '--grip', 'moderate', '--json', str(out), '--no-progress')
+                  '--seed', '0', '--grip', 'firm', '--json', str(out), '--no-progress')
     assert 'succeeded' in result.stdout
     summary = json.loads(out.read_text())
-    assert summary['grip'] == 'moderate'
+    assert summary['grip'] == 'firm'
     for key in ('episodes', 'successes', 'success_rate', 'env_steps', 'failures', 'activations'):
         assert key in summary
     assert summary['episodes'] == 3
@@ -124,7 +124,7 @@ def test_handoffs_compares_network_and_task_starts(tmp_path):
     assert len(recorded) >= summary['activations'] > 0  # One state per activation begun.
     assert f'wrote {len(recorded)} stack start states' in result.stdout
     assert recorded.commands[0].startswith('python -m launch.handoffs --concept stack --concepts scripted')
-    assert summary['task_overrides'] == {'start_tilt': 0.0} and summary['grip'] == 'firm'
+    assert summary['task_overrides'] == {'start_tilt': 0.0} and summary['grip'] == 'moderate'
     assert summary['root_policy'] == summary['grasp_policy'] == 'rule'
     assert summary['activations'] == sum(summary['activation_endings'].values())
     assert summary['activations'] >= summary['network_successes']  # Every success stacked once at least.
