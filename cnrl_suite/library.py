@@ -50,13 +50,13 @@ REGIONS = ('deployment', 'training')
 STACK_START_DISTANCE = 0.08
 DEPLOYMENT_START_CHANGES = {'stack': {'d_max': STACK_START_DISTANCE}}
 
-# How the fingers hold the lifted prism in a network, from Staging-2's carry to Stack's end: 'moderate',
-# the grip of Stack's task (`StackConfig.finger_close_command`), which Stack is trained with (the
-# default), or 'firm', at the actuators' torque cap. The policies are unchanged either way; which does
-# better depends on the Stack policy (docs/experiments.md, "Version 0.17").
+# How the fingers hold the lifted prism in a network, from Staging-2's carry to Stack's end: 'moderate'
+# (the default), each holding concept's own command, as Stack was trained (its task's
+# `finger_close_command`, which Staging-2 shares), or 'firm', at the actuators' torque cap. The policies
+# are unchanged either way; which does better depends on the Stack policy (docs/experiments.md,
+# "Version 0.17").
 GRIPS = ('moderate', 'firm')
-GRIP_COMMANDS = {'firm': constants.FINGER_FULL_GRIP_COMMAND, 'moderate': stack.StackConfig().finger_close_command}
-HOLDING_CONCEPTS = ('staging_2', 'stack')  # The concepts whose fingers `grip` sets.
+HOLDING_CONCEPTS = ('staging_2', 'stack')  # The concepts whose fingers the firm grip sets.
 
 
 def staging_concepts():
@@ -108,9 +108,11 @@ def hold_with(nodes, grip: str):
     """`nodes` with the holding concepts' fingers closing as `grip` (`GRIPS`) says."""
     if grip not in GRIPS:
         raise ValueError(f'unknown grip {grip!r}; valid grips are {", ".join(GRIPS)}')
-    for node in nodes:
-        if node.name in HOLDING_CONCEPTS:
-            node.action_transform = transforms.concept_action_with_grip(node.definition, GRIP_COMMANDS[grip])
+    if grip == 'firm':
+        for node in nodes:
+            if node.name in HOLDING_CONCEPTS:
+                node.action_transform = transforms.concept_action_with_grip(
+                    node.definition, constants.FINGER_FULL_GRIP_COMMAND)
     return nodes
 
 

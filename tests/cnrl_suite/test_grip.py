@@ -4,6 +4,7 @@ torque cap, their policies unchanged."""
 import numpy as np
 import pytest
 
+from cnrl_suite import concepts
 from cnrl_suite import hierarchy
 from cnrl_suite import library
 from cnrl_suite import transforms
@@ -48,6 +49,16 @@ def test_networks_hold_as_stack_was_trained_unless_told():
     network = library.build('multilevel', 'scripted')
     np.testing.assert_array_equal(network['stack'].action_transform(np.zeros(6))[6:],
                                   [stack.StackConfig().finger_close_command] * 3)
+
+
+def test_the_moderate_grip_keeps_a_stack_s_own_trained_command():
+    # A Stack trained with another finger command (its task config's override) holds as it was trained.
+    definition = stack.StackConcept(stack.StackConfig(finger_close_command=0.08))
+    node = concepts.ControlConcept(definition, policy=lambda state: np.zeros(6))
+    library.hold_with([node], 'moderate')
+    np.testing.assert_array_equal(node.action_transform(np.zeros(6))[6:], [0.08] * 3)
+    library.hold_with([node], 'firm')
+    np.testing.assert_array_equal(node.action_transform(np.zeros(6))[6:], [constants.FINGER_FULL_GRIP_COMMAND] * 3)
 
 
 def test_an_unknown_grip_is_named():
