@@ -46,35 +46,50 @@ def start_measures(world, definition) -> dict:
 
 class ActivationRecorder:
     """A loop logger that keeps the measures at the start and end of every activation of one concept,
-    and how it ended."""
+    and how it ended; and the physics state at each activation's start, or at its `save_at_step`-th
+    step for the activations still running then (a concept's slow cases: a Stack still short of the
+    cube's top after 25 steps)."""
 
-    def __init__(self, loop, concept_name, definition):
+    def __init__(self, loop, concept_name, definition, save_at_step: int = 0):
+        if save_at_step < 0:
+            raise ValueError(f'`save_at_step` must be 0 (the start) or a later step, got {save_at_step}')
         self._loop, self._name, self._definition = loop, concept_name, definition
+        self._save_at_step = save_at_step
         self._open = None
+        self._steps = 0  # Steps of the open activation.
         self.activations = []  # (start measures, end measures, outcome value).
-        self.physics_states = []  # (qpos, qvel, act) at each activation's start.
+        self.physics_states = []  # (qpos, qvel, act) at each activation's start or save_at_step-th step.
+
+    def _save_state(self):
+        self.physics_states.append(recorded_starts.physics_state(self._loop.environment.physics))
 
     def write(self, event):
         if event['kind'] == 'decision' and event['decision'].choice == self._name:
-            self._open = start_measures(self._loop.world, self._definition)
-            self.physics_states.append(recorded_starts.physics_state(self._loop.environment.physics))
+            self._open, self._steps = start_measures(self._loop.world, self._definition), 0
+            if self._save_at_step == 0:
+                self._save_state()
         elif event['kind'] == 'step' and self._open is not None:
+            self._steps += 1
             for termination in event['record'].terminations:
                 if termination.concept == self._name:
                     end = start_measures(self._loop.world, self._definition)
                     self.activations.append((self._open, end, termination.reason.value))
                     self._open = None
+                    return
+            if self._steps == self._save_at_step:
+                self._save_state()
 
 
-def network_starts(concept_name, network, episodes, seed, progress: bool = False):
+def network_starts(concept_name, network, episodes, seed, progress: bool = False, save_at_step: int = 0):
     """Runs `episodes` episodes of `network` at `seed`, recording every activation of `concept_name`
-    (with a progress bar if `progress`); returns the recorder and the episodes' successes."""
+    (with a progress bar if `progress`; states as `ActivationRecorder` keeps them at `save_at_step`);
+    returns the recorder and the episodes' successes."""
     if concept_name not in network.nodes or network[concept_name].is_selector:
         controls = sorted(n for n in network.nodes if not network[n].is_selector)
         raise ValueError(f'{concept_name!r} is not a control concept of the network (it has {controls})')
     definition = network[concept_name].definition
     loop = hierarchy.HierarchicalLoop(network, tasks.load('grasp_and_stack', seed=seed), keep_trace=False)
-    recorder = ActivationRecorder(loop, concept_name, definition)
+    recorder = ActivationRecorder(loop, concept_name, definition, save_at_step)
     loop.logger = recorder
     successes = sum(loop.run_episode().success for _ in progress_bars.bar(
         range(episodes), desc=f'{concept_name} hand-offs', unit='episode', disable=not progress))
@@ -98,10 +113,11 @@ def percentiles(rows) -> dict:
 
 
 
-def compare(concept_name, network, episodes, seed, task_episodes, overrides=None):
+def compare(concept_name, network, episodes, seed, task_episodes, overrides=None, save_at_step: int = 0):
     """The percentiles of each start measure in `concept_name`'s task and in `network`, split by how
-    the network's activations ended; returns (the comparison's JSON, the recorder)."""
-    recorder, successes = network_starts(concept_name, network, episodes, seed)
+    the network's activations ended; returns (the comparison's JSON, the recorder, which keeps physics
+    states at `save_at_step`)."""
+    recorder, successes = network_starts(concept_name, network, episodes, seed, save_at_step=save_at_step)
     in_network = recorder.activations
     # The staging concepts are classical: they have no task of their own to compare with.
     in_task = task_starts(concept_name, task_episodes, seed, overrides) if concept_name in tasks.TASKS else []

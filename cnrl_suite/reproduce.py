@@ -10,7 +10,9 @@ hands Lift over (it replaces the Lift), that clone fine-tuned inside the network
 does better), the Grasp selector, the root over it, two 500-episode evaluations of the network (masking
 children outside their regions, and without masks, as the paper evaluated) on a seed no training drew,
 and the report. Each stage runs its recipe (`cnrl_suite.recipes`) into `DIR/runs/<stage>`; trained
-concepts go to `DIR/weights/`, where the later stages read them. `DIR/pipeline.json` records each
+concepts go to `DIR/weights/`, where the later stages read them. A control concept that ships short of
+the success target in its task is trained once more at another seed (`Budget.concept_attempts`), in
+`DIR/runs/<stage>-attempt-2`, and the better of the two is kept. `DIR/pipeline.json` records each
 finished stage (atomically), so a run started again skips the finished stages and resumes the running
 one from its last checkpoint: a training stage from its own, the others (recording starts, evaluating,
 reporting) from their beginning.
@@ -62,6 +64,10 @@ class Budget:
     concept_eval_every: Optional[int] = None
     concept_eval_episodes: Optional[int] = None
     ship_episodes: int = 100  # Each trained concept's evaluation in its task, as `ship_weights` runs it.
+    # Trainings of a control concept, each at a seed of its own, until one ships at the success target
+    # (`runs.SUCCESS_TARGET`) in its task; the best is kept. Choice: 2, a second chance for a run that
+    # stalls below the target, which then holds back every later stage.
+    concept_attempts: int = 2
     handoff_episodes: Optional[int] = None
     handoff_task_episodes: Optional[int] = None
     selector_max_env_steps: Optional[int] = None
@@ -184,6 +190,25 @@ class Pipeline:
 
     # Stages.
     def _concept(self, recipe: recipes.ConceptRecipe, recorded: Optional[str] = None) -> dict:
+        """Trains `recipe`'s concept, again at a fresh seed while the shipped concept falls short of the
+        success target in its task (up to the budget's attempts), and ships the best attempt (the first
+        of equals) into the weights."""
+        attempts = []
+        while len(attempts) < self.budget.concept_attempts and not (
+                attempts and attempts[-1]['shipped_success_rate'] >= runs.SUCCESS_TARGET):
+            if attempts:
+                print(f'{recipe.concept}: {100 * attempts[-1]["shipped_success_rate"]:.0f}% in its task, short of '
+                      f'{100 * runs.SUCCESS_TARGET:.0f}%: training it again at another seed')
+            attempts.append(self._concept_attempt(recipe, recorded, len(attempts)))
+        best = max(range(len(attempts)), key=lambda k: (attempts[k]['shipped_success_rate'], -k))
+        if best != len(attempts) - 1:  # Its weights were overwritten by a later attempt's: ship it again.
+            print(f'{recipe.concept}: keeping attempt {best + 1} of {len(attempts)}')
+            self._ship(recipe, attempts[best]['run'])
+        return dict(attempts[best], attempt=best + 1, attempts=attempts)
+
+    def _concept_attempt(self, recipe: recipes.ConceptRecipe, recorded: Optional[str], attempt: int) -> dict:
+        """One training of `recipe`'s concept, shipped into the weights: the first at the stage's seed in
+        `runs/<concept>`, the k-th after it at a seed of its own in `runs/<concept>-attempt-<k+1>`."""
         b = self.budget
         config = training.ConceptTrainingConfig(
             recipe.concept, steps=b.concept_steps or recipe.steps, task_overrides=recipe.overrides(recorded),
@@ -191,17 +216,22 @@ class Pipeline:
             eval_episodes=b.concept_eval_episodes or recipe.eval_episodes,
             replay_failed_starts=recipe.replay_failed_starts)
         trpo = dataclasses.replace(trpo_config.TRPOConfig(), **recipe.trpo_overrides)
-        seed = self.stage_seed(recipe.concept)
-        out = self.path('runs', recipe.concept)
-        result = training.train_concept(config, trpo, out, seed, progress_bar=True,
+        seed = self.stage_seed(recipe.concept) if attempt == 0 else self.stage_seed(recipe.concept, 2, attempt)
+        run = os.path.join('runs', recipe.concept if attempt == 0 else f'{recipe.concept}-attempt-{attempt + 1}')
+        result = training.train_concept(config, trpo, self.path(run), seed, progress_bar=True,
                                         command=f'launch.reproduce stage {recipe.concept} (seed {seed})')
-        shipped = shipping.ship_concept(out, self.weights_dir, 'last', b.ship_episodes,
-                                        self.stage_seed(recipe.concept, 1))
-        return dict(env_steps=result.env_steps, env_steps_to_95=result.env_steps_to_95,
+        shipped = self._ship(recipe, run)
+        return dict(run=run, seed=seed, env_steps=result.env_steps, env_steps_to_95=result.env_steps_to_95,
                     final_success_rate=result.final_success_rate,
                     agent_share_of_wall_time=round(result.agent_share_of_wall_time, 3),
                     shipped_success_rate=shipped['evaluation']['success_rate'],
                     shipped_episodes=shipped['evaluation']['episodes'], recorded_starts=recorded)
+
+    def _ship(self, recipe: recipes.ConceptRecipe, run: str) -> dict:
+        """Ships the last checkpoint of the concept's run `run` into the weights, evaluated in its task on
+        the same episodes whichever attempt it is."""
+        return shipping.ship_concept(self.path(run), self.weights_dir, 'last', self.budget.ship_episodes,
+                                     self.stage_seed(recipe.concept, 1))
 
     def _orient(self) -> dict:
         return self._concept(recipes.ORIENT)

@@ -4,6 +4,8 @@ It reads what the stages wrote (each run's `progress.json`, the evaluations' JSO
 so it can be written again at any time from a finished run.
 """
 
+import os
+
 import matplotlib
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # pylint: disable=g-import-not-at-top
@@ -24,7 +26,14 @@ SELECTOR_STAGES = ('grasp_selector', 'root_selector')
 
 
 def _evaluations(pipeline, stage):
-    return runs.read_json(pipeline.path('runs', stage, runs.PROGRESS_FILE))['evaluations']
+    """The training evaluations of `stage`'s run: the kept attempt's, for a control concept."""
+    run = pipeline.state['stages'].get(stage, {}).get('run', os.path.join('runs', stage))
+    return runs.read_json(pipeline.path(run, runs.PROGRESS_FILE))['evaluations']
+
+
+def _samples(record) -> int:
+    """A stage's TRPO samples, every attempt's for a control concept."""
+    return sum(a['env_steps'] for a in record['attempts']) if 'attempts' in record else record['env_steps']
 
 
 def _plot(pipeline, stages, path, xlabel, title):
@@ -59,7 +68,9 @@ def _stage_rows(state):
             '|---|---|---|---|---|---|']
     for stage, record in state['stages'].items():
         if stage in CONCEPT_STAGES:
-            done = (f'{_count(record["env_steps"])} samples', _count(record['env_steps_to_95']),
+            tries = len(record.get('attempts', ()))
+            also = (f' (attempt {record["attempt"]} of {tries}; {_samples(record):,} in all)' if tries > 1 else '')
+            done = (f'{_count(record["env_steps"])} samples{also}', _count(record['env_steps_to_95']),
                     f'{100 * record["shipped_success_rate"]:.0f}% of {record["shipped_episodes"]} in its task')
         elif stage in SELECTOR_STAGES:
             done = (f'{_count(record["env_steps"])} transitions', _count(record['env_steps_to_95']),
@@ -118,7 +129,7 @@ def write(pipeline) -> dict:
     seed, summary = _record_episode(pipeline)
     machine = state['machine']
     stages = state['stages']
-    samples = sum(stages[s]['env_steps'] for s in CONCEPT_STAGES + ('lift_in_network',))
+    samples = sum(_samples(stages[s]) for s in CONCEPT_STAGES + ('lift_in_network',))
     transitions = sum(stages[s]['env_steps'] for s in SELECTOR_STAGES)
     command = (f'python -m launch.reproduce --out {pipeline.out_dir} --seed {pipeline.seed}'
                + (f' --workers {pipeline.workers}' if pipeline.workers is not None else '')

@@ -2,7 +2,7 @@
 
   python -m launch.handoffs --concept stack --network multilevel --concepts learned \
       --episodes 300 --seed 2000 [--task-episodes 200] [--set KEY=VALUE ...] [--grip firm] [--json PATH] \
-      [--save-starts FILE.npz] [--selector-checkpoint DQN.npz] [--grasp-checkpoint DQN.npz]
+      [--save-starts FILE.npz [--save-at-step K]] [--selector-checkpoint DQN.npz] [--grasp-checkpoint DQN.npz]
 
 A concept trained in its own task only works in a network if the task's starts cover the states the
 network hands it. This runs the network's episodes and records the world at every activation of
@@ -19,7 +19,9 @@ when Staging-2 drops it, against when it carries it.
 
 `--save-starts` also writes the full physics state at every activation's start, which a task replays
 as its starts (Lift's and Stack's `--set "recorded_starts='FILE'"`): the concept then trains on the states the network
-really hands it. `--selector-checkpoint` and `--grasp-checkpoint` run the network with trained
+really hands it; with `--save-at-step K`, the state at the K-th step of every activation still running
+then, the states in which the concept was slow (a Stack still short of stacking after 25 of its 50
+steps), to train it on more of them. `--selector-checkpoint` and `--grasp-checkpoint` run the network with trained
 selectors, as `launch.evaluate` does, since a trained root hands over in other states than its rule.
 """
 
@@ -52,6 +54,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--json', default=None, type=common.output_file)
     parser.add_argument('--save-starts', default=None, type=common.output_file, metavar='FILE.npz',
                         help="write the physics state at each of the network's activations of --concept")
+    parser.add_argument('--save-at-step', type=common.non_negative, default=0, metavar='K',
+                        help='with --save-starts, the state at the K-th step of each activation still running '
+                             'then, instead of at its start (0)')
     return parser
 
 
@@ -72,12 +77,14 @@ def _print_tables(args, result) -> None:
 
 def _save_starts(parser, args, argv, recorder, result) -> None:
     if not recorder.physics_states:
-        parser.error(f'{args.concept} never started in {args.episodes} episodes: no start states to save')
+        reached = f'ran {args.save_at_step} steps' if args.save_at_step else 'started'
+        parser.error(f'{args.concept} never {reached} in {args.episodes} episodes: no start states to save')
     command = common.command_line('handoffs', argv)
     arrays = recorded_starts.to_arrays(recorder.physics_states, command, result.get('concept_weights'))
     os.makedirs(os.path.dirname(os.path.abspath(args.save_starts)), exist_ok=True)
     checkpointing.write_atomically(args.save_starts, lambda f: np.savez(f, **arrays))
-    print(f'wrote {len(recorder.physics_states)} {args.concept} start states to {args.save_starts}')
+    when = f'at step {args.save_at_step} of its activations' if args.save_at_step else 'start states'
+    print(f'wrote {len(recorder.physics_states)} {args.concept} {when} to {args.save_starts}')
 
 
 def main(argv=None):
@@ -94,8 +101,10 @@ def main(argv=None):
         policies = learned.dqn_selector_policies(common.checkpoints_from_arguments(args), args.network,
                                                  args.concepts, 'mask')
         network = library.build(args.network, args.concepts, grip=args.grip, **policies)
+        if args.save_at_step and not args.save_starts:
+            raise ValueError('--save-at-step says when --save-starts saves the states: give --save-starts too')
         compared, recorder = handoffs.compare(args.concept, network, args.episodes, args.seed,
-                                              args.task_episodes, overrides)
+                                              args.task_episodes, overrides, args.save_at_step)
     except (argparse.ArgumentTypeError, ValueError, TypeError, checkpointing.CheckpointError) as e:
         parser.error(str(e))
     result = dict(concept=args.concept, network=args.network, concepts=args.concepts, grip=args.grip,

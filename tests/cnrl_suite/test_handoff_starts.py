@@ -12,6 +12,7 @@ from cnrl_suite import learned
 from cnrl_suite import library
 from cnrl_suite.training import concept as concept_training
 import tasks
+from tasks.shared import recorded_starts
 
 _SCRIPTED = dict(concepts='scripted')  # No checkpoints to load: the hand-off mechanics alone.
 
@@ -24,6 +25,54 @@ def _network_first_start(concept, seed):
     loop.logger = recorder
     loop.run_episode()
     return recorder.physics_states[0]
+
+
+class _EveryStackStep:
+    """A loop logger keeping the physics state after every step of each Stack activation, and how long
+    each activation ran."""
+
+    def __init__(self, loop):
+        self._loop, self.activations, self._open = loop, [], None
+
+    def write(self, event):
+        if event['kind'] == 'decision' and event['decision'].choice == 'stack':
+            self._open = []
+        elif event['kind'] == 'step' and self._open is not None:
+            self._open.append(recorded_starts.physics_state(self._loop.environment.physics))
+            for termination in event['record'].terminations:
+                if termination.concept == 'stack':
+                    assert termination.steps == len(self._open)
+                    self.activations.append(self._open)
+                    self._open = None
+
+
+class _Both:
+    def __init__(self, *loggers):
+        self.loggers = loggers
+
+    def write(self, event):
+        for logger in self.loggers:
+            logger.write(event)
+
+
+def test_states_saved_at_a_step_are_those_of_the_activations_still_running_then():
+    loop = hierarchy.HierarchicalLoop(library.build('multilevel', 'scripted'),
+                                      tasks.load('grasp_and_stack', seed=5), keep_trace=False)
+    step = 12
+    recorder = handoffs.ActivationRecorder(loop, 'stack', loop.network['stack'].definition, save_at_step=step)
+    every_step = _EveryStackStep(loop)
+    loop.logger = _Both(recorder, every_step)
+    for _ in range(4):
+        loop.run_episode()
+    lengths = [len(states) for states in every_step.activations]
+    expected = [states[step - 1] for states in every_step.activations if len(states) > step]
+    assert min(lengths) <= step < max(lengths)  # Some activations end before the step, some run past it.
+    assert len(recorder.physics_states) == len(expected) == sum(n > step for n in lengths)
+    for got, want in zip(recorder.physics_states, expected):
+        for a, b in zip(got, want):
+            np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match='`save_at_step` must be 0'):
+        handoffs.ActivationRecorder(loop, 'stack', loop.network['stack'].definition, save_at_step=-1)
 
 
 @pytest.mark.parametrize('concept', ['lift', 'stack'])

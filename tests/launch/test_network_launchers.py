@@ -132,6 +132,22 @@ def test_handoffs_compares_network_and_task_starts(tmp_path):
     assert set(summary['task']) == set(summary['network_succeeded'] or summary['network_failed'])
 
 
+def test_handoffs_saves_states_at_a_step_of_the_activations_still_running_then(tmp_path):
+    starts = tmp_path / 'slow.npz'
+    result = _run('launch.handoffs', '--concept', 'stack', '--concepts', 'scripted', '--episodes', '3',
+                  '--task-episodes', '1', '--seed', '0', '--json', str(tmp_path / 'h.json'),
+                  '--save-starts', str(starts), '--save-at-step', '12')
+    summary = json.loads((tmp_path / 'h.json').read_text())
+    from tasks.shared import recorded_starts  # pylint: disable=g-import-not-at-top
+    recorded = recorded_starts.RecordedStarts(str(starts))
+    assert 0 < len(recorded) <= summary['activations']
+    assert f'wrote {len(recorded)} stack at step 12 of its activations' in result.stdout
+    assert '--save-at-step 12' in recorded.commands[0]
+    refused = subprocess.run(_command('launch.handoffs', '--concept', 'stack', '--concepts', 'scripted',
+                                      '--save-at-step', '12'), cwd=_REPO, capture_output=True, text=True, timeout=600)
+    assert refused.returncode == 2 and '--save-at-step says when --save-starts saves the states' in refused.stderr
+
+
 def test_handoffs_of_a_classical_concept_split_its_activations_by_how_they_ended(tmp_path):
     out = tmp_path / 'staging_2.json'
     result = _run('launch.handoffs', '--concept', 'staging_2', '--concepts', 'scripted', '--episodes', '2',

@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+import types
 
 import pytest
 
@@ -46,6 +47,10 @@ def test_a_smoke_run_killed_in_a_stage_resumes_and_skips_the_finished_ones(tmp_p
         assert 'resuming from' in resumed.stdout  # Lift went on from its checkpoint.
     state = _state(out)
     assert list(state['stages']) == list(reproduce.STAGES)
+    for concept in ('orient', 'lift', 'stack'):  # A tiny run never ships at the target: trained twice.
+        record = state['stages'][concept]
+        assert [a['run'] for a in record['attempts']] == [f'runs/{concept}', f'runs/{concept}-attempt-2']
+        assert (out / 'runs' / f'{concept}-attempt-2' / 'trpo.npz').exists()
     for stage, record in killed['stages'].items():
         assert state['stages'][stage] == record  # Never run again.
     assert (out / 'runs' / 'orient' / 'trpo.npz').stat().st_mtime_ns == orient_checkpoint
@@ -53,7 +58,7 @@ def test_a_smoke_run_killed_in_a_stage_resumes_and_skips_the_finished_ones(tmp_p
                  'evaluation_with_masks.json', 'evaluation_without_masks.json', 'weights/stack.npz'):
         assert (out / name).exists(), name
     report = (out / 'report.md').read_text()
-    assert '| orient | 2,048 samples |' in report and 'raw MuJoCo ceiling' in report
+    assert '| orient | 2,048 samples (attempt 1 of 2; 4,096 in all) |' in report and 'raw MuJoCo ceiling' in report
     provenance = json.loads((out / 'weights' / 'lift.json').read_text())
     clone = provenance['init_from_provenance'] if state['stages']['lift_in_network']['kept'] else provenance
     assert clone['commands'][0].startswith('launch.reproduce stage lift_clone')
@@ -90,3 +95,47 @@ def test_refuses_a_folder_of_a_run_with_other_settings(tmp_path, capsys):
     with pytest.raises(SystemExit):
         reproduce_launcher.main(['--out', str(tmp_path / 'run'), '--smoke', '--seed', '2'])
     assert 'holds a pipeline run with other settings' in capsys.readouterr().err
+
+
+@pytest.mark.parametrize('rates, kept, shipped_again', [
+    ((0.97,), 1, []),  # At the target: trained once.
+    ((0.31, 0.99), 2, []),  # Short of it, then at it: the second attempt's weights are the last shipped.
+    ((0.60, 0.40), 1, ['runs/orient']),  # Both short: the better first attempt is shipped again.
+    ((0.50, 0.50), 1, ['runs/orient']),  # Equals: the first.
+])
+def test_a_concept_short_of_the_target_is_trained_again_and_the_better_attempt_kept(
+        tmp_path, monkeypatch, rates, kept, shipped_again):
+    pipeline = reproduce.Pipeline(str(tmp_path), seed=0, budget=reproduce.FULL)
+    rate = iter(rates)
+    runs_of = ['runs/orient', 'runs/orient-attempt-2']
+
+    def attempt(recipe, recorded, k):
+        return dict(run=runs_of[k], shipped_success_rate=next(rate), env_steps=1000 + k)
+
+    shipped = []
+    monkeypatch.setattr(pipeline, '_concept_attempt', attempt)
+    monkeypatch.setattr(pipeline, '_ship', lambda recipe, run: shipped.append(run))
+    record = pipeline._concept(recipes.ORIENT)
+    assert [a['run'] for a in record['attempts']] == runs_of[:len(rates)]
+    assert record['attempt'] == kept and record['run'] == runs_of[kept - 1]
+    assert record['shipped_success_rate'] == rates[kept - 1] and record['env_steps'] == 1000 + kept - 1
+    assert shipped == shipped_again
+
+
+def test_a_second_attempt_trains_at_a_seed_and_in_a_folder_of_its_own(tmp_path, monkeypatch):
+    pipeline = reproduce.Pipeline(str(tmp_path), seed=0, budget=reproduce.FULL)
+    trained = []
+
+    def train_concept(config, trpo, out_dir, seed, **kwargs):
+        trained.append((out_dir, seed, config.steps))
+        return types.SimpleNamespace(env_steps=config.steps, env_steps_to_95=None, final_success_rate=0.0,
+                                     agent_share_of_wall_time=0.1)
+
+    monkeypatch.setattr(reproduce.training, 'train_concept', train_concept)
+    monkeypatch.setattr(pipeline, '_ship', lambda recipe, run: dict(evaluation=dict(success_rate=0.3, episodes=100)))
+    record = pipeline._concept(recipes.ORIENT)
+    assert trained == [(str(tmp_path / 'runs' / 'orient'), pipeline.stage_seed('orient'), recipes.ORIENT.steps),
+                       (str(tmp_path / 'runs' / 'orient-attempt-2'), pipeline.stage_seed('orient', 2, 1),
+                        recipes.ORIENT.steps)]
+    assert pipeline.stage_seed('orient', 2, 1) not in (pipeline.stage_seed('orient'), pipeline.stage_seed('orient', 1))
+    assert [a['seed'] for a in record['attempts']] == [seed for _, seed, _ in trained]
