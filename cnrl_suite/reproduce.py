@@ -194,12 +194,13 @@ class Pipeline:
         success target in its task (up to the budget's attempts), and ships the best attempt (the first
         of equals) into the weights."""
         attempts = []
-        while len(attempts) < self.budget.concept_attempts and not (
-                attempts and attempts[-1]['shipped_success_rate'] >= runs.SUCCESS_TARGET):
+        for attempt in range(self.budget.concept_attempts):
             if attempts:
                 print(f'{recipe.concept}: {100 * attempts[-1]["shipped_success_rate"]:.0f}% in its task, short of '
                       f'{100 * runs.SUCCESS_TARGET:.0f}%: training it again at another seed')
-            attempts.append(self._concept_attempt(recipe, recorded, len(attempts)))
+            attempts.append(self._concept_attempt(recipe, recorded, attempt))
+            if attempts[-1]['shipped_success_rate'] >= runs.SUCCESS_TARGET:
+                break
         best = max(range(len(attempts)), key=lambda k: (attempts[k]['shipped_success_rate'], -k))
         if best != len(attempts) - 1:  # Its weights were overwritten by a later attempt's: ship it again.
             print(f'{recipe.concept}: keeping attempt {best + 1} of {len(attempts)}')

@@ -92,6 +92,8 @@ def main(argv=None):
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
     try:
+        if args.save_at_step and not args.save_starts:
+            raise ValueError('--save-at-step says when --save-starts saves the states: give --save-starts too')
         overrides = common.parse_overrides(args.set)
         if args.concept in tasks.TASKS:
             tasks.make_config(args.concept, **overrides)
@@ -101,8 +103,6 @@ def main(argv=None):
         policies = learned.dqn_selector_policies(common.checkpoints_from_arguments(args), args.network,
                                                  args.concepts, 'mask')
         network = library.build(args.network, args.concepts, grip=args.grip, **policies)
-        if args.save_at_step and not args.save_starts:
-            raise ValueError('--save-at-step says when --save-starts saves the states: give --save-starts too')
         compared, recorder = handoffs.compare(args.concept, network, args.episodes, args.seed,
                                               args.task_episodes, overrides, args.save_at_step)
     except (argparse.ArgumentTypeError, ValueError, TypeError, checkpointing.CheckpointError) as e:

@@ -46,22 +46,13 @@ class _EveryStackStep:
                     self._open = None
 
 
-class _Both:
-    def __init__(self, *loggers):
-        self.loggers = loggers
-
-    def write(self, event):
-        for logger in self.loggers:
-            logger.write(event)
-
-
 def test_states_saved_at_a_step_are_those_of_the_activations_still_running_then():
     loop = hierarchy.HierarchicalLoop(library.build('multilevel', 'scripted'),
                                       tasks.load('grasp_and_stack', seed=5), keep_trace=False)
     step = 12
     recorder = handoffs.ActivationRecorder(loop, 'stack', loop.network['stack'].definition, save_at_step=step)
     every_step = _EveryStackStep(loop)
-    loop.logger = _Both(recorder, every_step)
+    loop.logger = hierarchy.Loggers([recorder, every_step])
     for _ in range(4):
         loop.run_episode()
     lengths = [len(states) for states in every_step.activations]
