@@ -11,8 +11,9 @@ does better), the Grasp selector, the root over it, two 500-episode evaluations 
 children outside their regions, and without masks, as the paper evaluated) on a seed no training drew,
 and the report. Each stage runs its recipe (`cnrl_suite.recipes`) into `DIR/runs/<stage>`; trained
 concepts go to `DIR/weights/`, where the later stages read them. A control concept that ships short of
-the success target in its task is trained once more at another seed (`Budget.concept_attempts`), in
-`DIR/runs/<stage>-attempt-2`, and the better of the two is kept. `DIR/pipeline.json` records each
+the success target in its task is trained again at a seed of its own, in `DIR/runs/<stage>-attempt-2`,
+and if both fall short, the better trained on for the recipe's samples again, in
+`DIR/runs/<stage>-attempt-3` (`Budget.concept_attempts`, `Budget.fresh_attempts`); the best is kept. `DIR/pipeline.json` records each
 finished stage (atomically), so a run started again skips the finished stages and resumes the running
 one from its last checkpoint: a training stage from its own, the others (recording starts, evaluating,
 reporting) from their beginning.
@@ -53,6 +54,12 @@ NEEDS = {'lift': (), 'orient': (), 'stack_handoffs': ('orient', 'lift'), 'stack'
 SEED_NUMBERS = {'orient': 0, 'lift': 1, 'stack_handoffs': 2, 'stack': 3, 'grasp_selector': 4, 'root_selector': 5,
                 'evaluation': 6, 'report': 7, 'lift_clone': 8, 'lift_in_network': 9}
 STATE_FILE = 'pipeline.json'
+CONCEPT_CHECKPOINT = 'trpo.npz'  # A concept run's last checkpoint, which a later attempt trains on from.
+
+
+def _best(attempts: List[dict]) -> int:
+    """The index of the attempt that shipped best, the first of equals."""
+    return max(range(len(attempts)), key=lambda k: (attempts[k]['shipped_success_rate'], -k))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,9 +72,12 @@ class Budget:
     concept_eval_episodes: Optional[int] = None
     ship_episodes: int = 100  # Each trained concept's evaluation in its task, as `ship_weights` runs it.
     # Trainings of a control concept, each at a seed of its own, until one ships at the success target
-    # (`runs.SUCCESS_TARGET`) in its task; the best is kept. Choice: 2, a second chance for a run that
-    # stalls below the target, which then holds back every later stage.
-    concept_attempts: int = 2
+    # (`runs.SUCCESS_TARGET`) in its task; the best is kept. The first `fresh_attempts` start from
+    # nothing, the later ones go on from the best one's last checkpoint. Choice: 3 and 2, another seed
+    # for a run stalled below the target, which would hold back every later stage, then more samples
+    # for the better of the two.
+    concept_attempts: int = 3
+    fresh_attempts: int = 2
     handoff_episodes: Optional[int] = None
     handoff_task_episodes: Optional[int] = None
     selector_max_env_steps: Optional[int] = None
@@ -190,32 +200,39 @@ class Pipeline:
 
     # Stages.
     def _concept(self, recipe: recipes.ConceptRecipe, recorded: Optional[str] = None) -> dict:
-        """Trains `recipe`'s concept, again at a fresh seed while the shipped concept falls short of the
-        success target in its task (up to the budget's attempts), and ships the best attempt (the first
-        of equals) into the weights."""
+        """Trains `recipe`'s concept and, while the shipped concept falls short of the success target in
+        its task (up to the budget's attempts), trains it again at a fresh seed, from nothing or (after
+        the budget's fresh attempts) on from the best attempt's last checkpoint; ships the best attempt
+        (the first of equals) into the weights."""
         attempts = []
         for attempt in range(self.budget.concept_attempts):
+            init_from = None
+            if attempts and attempt >= self.budget.fresh_attempts:
+                init_from = os.path.join(attempts[_best(attempts)]['run'], CONCEPT_CHECKPOINT)
             if attempts:
                 print(f'{recipe.concept}: {100 * attempts[-1]["shipped_success_rate"]:.0f}% in its task, short of '
-                      f'{100 * runs.SUCCESS_TARGET:.0f}%: training it again at another seed')
-            attempts.append(self._concept_attempt(recipe, recorded, attempt))
+                      f'{100 * runs.SUCCESS_TARGET:.0f}%: training it again, '
+                      + (f'on from {init_from}' if init_from else 'from nothing at another seed'))
+            attempts.append(self._concept_attempt(recipe, recorded, attempt, init_from))
             if attempts[-1]['shipped_success_rate'] >= runs.SUCCESS_TARGET:
                 break
-        best = max(range(len(attempts)), key=lambda k: (attempts[k]['shipped_success_rate'], -k))
+        best = _best(attempts)
         if best != len(attempts) - 1:  # Its weights were overwritten by a later attempt's: ship it again.
             print(f'{recipe.concept}: keeping attempt {best + 1} of {len(attempts)}')
             self._ship(recipe, attempts[best]['run'])
         return dict(attempts[best], attempt=best + 1, attempts=attempts)
 
-    def _concept_attempt(self, recipe: recipes.ConceptRecipe, recorded: Optional[str], attempt: int) -> dict:
+    def _concept_attempt(self, recipe: recipes.ConceptRecipe, recorded: Optional[str], attempt: int,
+                         init_from: Optional[str] = None) -> dict:
         """One training of `recipe`'s concept, shipped into the weights: the first at the stage's seed in
-        `runs/<concept>`, the k-th after it at a seed of its own in `runs/<concept>-attempt-<k+1>`."""
+        `runs/<concept>`, the k-th after it at a seed of its own in `runs/<concept>-attempt-<k+1>`,
+        starting from `init_from` (a checkpoint in this run's folder) when given."""
         b = self.budget
         config = training.ConceptTrainingConfig(
             recipe.concept, steps=b.concept_steps or recipe.steps, task_overrides=recipe.overrides(recorded),
             workers=self.workers, eval_every=b.concept_eval_every or recipe.eval_every,
             eval_episodes=b.concept_eval_episodes or recipe.eval_episodes,
-            replay_failed_starts=recipe.replay_failed_starts)
+            replay_failed_starts=recipe.replay_failed_starts, init_from=init_from and self.path(init_from))
         trpo = dataclasses.replace(trpo_config.TRPOConfig(), **recipe.trpo_overrides)
         seed = self.stage_seed(recipe.concept) if attempt == 0 else self.stage_seed(recipe.concept, 2, attempt)
         run = os.path.join('runs', recipe.concept if attempt == 0 else f'{recipe.concept}-attempt-{attempt + 1}')
@@ -226,7 +243,8 @@ class Pipeline:
                     final_success_rate=result.final_success_rate,
                     agent_share_of_wall_time=round(result.agent_share_of_wall_time, 3),
                     shipped_success_rate=shipped['evaluation']['success_rate'],
-                    shipped_episodes=shipped['evaluation']['episodes'], recorded_starts=recorded)
+                    shipped_episodes=shipped['evaluation']['episodes'], recorded_starts=recorded,
+                    init_from=init_from)
 
     def _ship(self, recipe: recipes.ConceptRecipe, run: str) -> dict:
         """Ships the last checkpoint of the concept's run `run` into the weights, evaluated in its task on

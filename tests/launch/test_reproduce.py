@@ -47,10 +47,14 @@ def test_a_smoke_run_killed_in_a_stage_resumes_and_skips_the_finished_ones(tmp_p
         assert 'resuming from' in resumed.stdout  # Lift went on from its checkpoint.
     state = _state(out)
     assert list(state['stages']) == list(reproduce.STAGES)
-    for concept in ('orient', 'lift', 'stack'):  # A tiny run never ships at the target: trained twice.
+    for concept in ('orient', 'lift', 'stack'):  # A tiny run never ships at the target: trained thrice.
         record = state['stages'][concept]
-        assert [a['run'] for a in record['attempts']] == [f'runs/{concept}', f'runs/{concept}-attempt-2']
-        assert (out / 'runs' / f'{concept}-attempt-2' / 'trpo.npz').exists()
+        attempts = [f'runs/{concept}', f'runs/{concept}-attempt-2', f'runs/{concept}-attempt-3']
+        assert [a['run'] for a in record['attempts']] == attempts
+        assert all((out / run / 'trpo.npz').exists() for run in attempts)
+        rates = [a['shipped_success_rate'] for a in record['attempts'][:2]]
+        better = attempts[rates.index(max(rates))]
+        assert [a['init_from'] for a in record['attempts']] == [None, None, f'{better}/trpo.npz']
     for stage, record in killed['stages'].items():
         assert state['stages'][stage] == record  # Never run again.
     assert (out / 'runs' / 'orient' / 'trpo.npz').stat().st_mtime_ns == orient_checkpoint
@@ -58,7 +62,7 @@ def test_a_smoke_run_killed_in_a_stage_resumes_and_skips_the_finished_ones(tmp_p
                  'evaluation_with_masks.json', 'evaluation_without_masks.json', 'weights/stack.npz'):
         assert (out / name).exists(), name
     report = (out / 'report.md').read_text()
-    assert '| orient | 2,048 samples (attempt 1 of 2; 4,096 in all) |' in report and 'raw MuJoCo ceiling' in report
+    assert '| orient | 2,048 samples (attempt 1 of 3; 6,144 in all) |' in report and 'raw MuJoCo ceiling' in report
     provenance = json.loads((out / 'weights' / 'lift.json').read_text())
     clone = provenance['init_from_provenance'] if state['stages']['lift_in_network']['kept'] else provenance
     assert clone['commands'][0].startswith('launch.reproduce stage lift_clone')
@@ -97,19 +101,25 @@ def test_refuses_a_folder_of_a_run_with_other_settings(tmp_path, capsys):
     assert 'holds a pipeline run with other settings' in capsys.readouterr().err
 
 
-@pytest.mark.parametrize('rates, kept, shipped_again', [
-    ((0.97,), 1, []),  # At the target: trained once.
-    ((0.31, 0.99), 2, []),  # Short of it, then at it: the second attempt's weights are the last shipped.
-    ((0.60, 0.40), 1, ['runs/orient']),  # Both short: the better first attempt is shipped again.
-    ((0.50, 0.50), 1, ['runs/orient']),  # Equals: the first.
+@pytest.mark.parametrize('rates, kept, shipped_again, started_from', [
+    ((0.97,), 1, [], [None]),  # At the target: trained once.
+    # Short of it, then at it at another seed: the second attempt's weights are the last shipped.
+    ((0.31, 0.99), 2, [], [None, None]),
+    # Short twice: the third trains on from the better of the two, and makes it.
+    ((0.31, 0.94, 0.99), 3, [], [None, None, 'runs/orient-attempt-2/trpo.npz']),
+    ((0.60, 0.40, 0.50), 1, ['runs/orient'], [None, None, 'runs/orient/trpo.npz']),  # The first shipped again.
+    ((0.50, 0.50, 0.50), 1, ['runs/orient'], [None, None, 'runs/orient/trpo.npz']),  # Equals: the first.
+    ((0.40, 0.60, 0.50), 2, ['runs/orient-attempt-2'], [None, None, 'runs/orient-attempt-2/trpo.npz']),
 ])
-def test_a_concept_short_of_the_target_is_trained_again_and_the_better_attempt_kept(
-        tmp_path, monkeypatch, rates, kept, shipped_again):
+def test_a_concept_short_of_the_target_is_trained_again_then_on_and_the_best_attempt_kept(
+        tmp_path, monkeypatch, rates, kept, shipped_again, started_from):
     pipeline = reproduce.Pipeline(str(tmp_path), seed=0, budget=reproduce.FULL)
     rate = iter(rates)
-    runs_of = ['runs/orient', 'runs/orient-attempt-2']
+    runs_of = ['runs/orient', 'runs/orient-attempt-2', 'runs/orient-attempt-3']
+    init_froms = []
 
-    def attempt(recipe, recorded, k):
+    def attempt(recipe, recorded, k, init_from):
+        init_froms.append(init_from)
         return dict(run=runs_of[k], shipped_success_rate=next(rate), env_steps=1000 + k)
 
     shipped = []
@@ -120,22 +130,27 @@ def test_a_concept_short_of_the_target_is_trained_again_and_the_better_attempt_k
     assert record['attempt'] == kept and record['run'] == runs_of[kept - 1]
     assert record['shipped_success_rate'] == rates[kept - 1] and record['env_steps'] == 1000 + kept - 1
     assert shipped == shipped_again
+    assert init_froms == started_from
 
 
-def test_a_second_attempt_trains_at_a_seed_and_in_a_folder_of_its_own(tmp_path, monkeypatch):
+def test_later_attempts_train_at_seeds_and_in_folders_of_their_own(tmp_path, monkeypatch):
     pipeline = reproduce.Pipeline(str(tmp_path), seed=0, budget=reproduce.FULL)
     trained = []
 
     def train_concept(config, trpo, out_dir, seed, **kwargs):
-        trained.append((out_dir, seed, config.steps))
+        trained.append((out_dir, seed, config.steps, config.init_from))
         return types.SimpleNamespace(env_steps=config.steps, env_steps_to_95=None, final_success_rate=0.0,
                                      agent_share_of_wall_time=0.1)
 
     monkeypatch.setattr(reproduce.training, 'train_concept', train_concept)
     monkeypatch.setattr(pipeline, '_ship', lambda recipe, run: dict(evaluation=dict(success_rate=0.3, episodes=100)))
     record = pipeline._concept(recipes.ORIENT)
-    assert trained == [(str(tmp_path / 'runs' / 'orient'), pipeline.stage_seed('orient'), recipes.ORIENT.steps),
-                       (str(tmp_path / 'runs' / 'orient-attempt-2'), pipeline.stage_seed('orient', 2, 1),
-                        recipes.ORIENT.steps)]
-    assert pipeline.stage_seed('orient', 2, 1) not in (pipeline.stage_seed('orient'), pipeline.stage_seed('orient', 1))
-    assert [a['seed'] for a in record['attempts']] == [seed for _, seed, _ in trained]
+    steps = recipes.ORIENT.steps
+    assert trained == [(str(tmp_path / 'runs' / 'orient'), pipeline.stage_seed('orient'), steps, None),
+                       (str(tmp_path / 'runs' / 'orient-attempt-2'), pipeline.stage_seed('orient', 2, 1), steps, None),
+                       (str(tmp_path / 'runs' / 'orient-attempt-3'), pipeline.stage_seed('orient', 2, 2), steps,
+                        str(tmp_path / 'runs' / 'orient' / 'trpo.npz'))]  # Equals: on from the first.
+    seeds = [seed for _, seed, _, _ in trained]
+    assert len(set(seeds + [pipeline.stage_seed('orient', 1)])) == 4  # The shipping evaluation's too.
+    assert [a['seed'] for a in record['attempts']] == seeds
+    assert [a['init_from'] for a in record['attempts']] == [None, None, 'runs/orient/trpo.npz']
