@@ -160,7 +160,7 @@ def rule_selector(children, rule):
 
 def release_concept() -> concepts.ControlConcept:
     """Release (`cnrl_suite.recovery`): opens the hand over a prism tipped in it, so that it may stand
-    again and be grasped anew."""
+    again, or after a missed grasp, so that it may be grasped anew."""
     definition = recovery_module.ReleaseConcept()
     return concepts.ControlConcept(definition, recovery_module.ReleaseController(definition.config),
                                    state_transform=transforms.world_passthrough(RELEASE), kind='classical')
@@ -193,20 +193,24 @@ def multilevel(concept_source: str = 'scripted', root_policy=None, grasp_policy=
     or 'noop' for both selectors, or {selector name: mode} (those left out mask); `regions` is
     'deployment' or 'training' (`REGIONS`); learned concepts come from `weights_dir` (default the
     shipped ones); `recovery` adds Release as the root's last child, which the rule chooses wherever
-    it may start; `grip` is how Staging-2 and Stack hold the prism (`GRIPS`)."""
+    it may start, and ends Grasp where it may start after a missed grasp; `grip` is how Staging-2 and Stack hold the prism (`GRIPS`)."""
     children = root_children('multilevel', recovery)
     grasp_policy = grasp_policy or rule_selector(
         GRASP_CHILDREN, lambda world, legal: _first_legal(_grasp_order(world), GRASP_CHILDREN, legal))
     root_policy = root_policy or rule_selector(children, _root_rule(children, lambda world: ('grasp',),
                                                                     recovery))
+    release = [release_concept()] if recovery else []
+    # With Release, Grasp ends where Release may start, so that the root can choose it.
+    grasp = (recovery_module.GraspEndingForRelease(release[0].definition) if recovery
+             else grasp_module.GraspConcept())
     nodes = [
         concepts.SelectorConcept(grasp_and_stack.GraspAndStackConcept(), children, root_policy,
                                  invalid_child=_invalid_child(invalid_child, ROOT),
                                  state_transform=selector_state()),
-        concepts.SelectorConcept(grasp_module.GraspConcept(), GRASP_CHILDREN, grasp_policy,
+        concepts.SelectorConcept(grasp, GRASP_CHILDREN, grasp_policy,
                                  invalid_child=_invalid_child(invalid_child, GRASP)),
         *staging_concepts(),
-        *([release_concept()] if recovery else []),
+        *release,
         *control_concepts(concept_source, regions, weights_dir),
     ]
     return network_module.ConceptNetwork(ROOT, hold_with(nodes, grip))

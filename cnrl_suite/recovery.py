@@ -1,4 +1,5 @@
-"""Release: a way back for the network when the prism tips in the closing hand.
+"""Release: a way back for the network when the prism tips in the closing hand, or the hand closes
+beside it.
 
 Orient and Lift end with Grasp's `prism_tipped` when the prism leans past 15 degrees in the fingers, and
 then no child of the root may start: Staging-1 and Grasp need the prism upright, Staging-2 and Stack
@@ -9,10 +10,16 @@ the prism is tipped past Grasp's limit, not lifted, and near the hand. (The fing
 lost it as it tipped, so Release does not ask that they touch it; a prism dropped on the way to the
 cube may start it too, and where that prism falls over, the failure stays the dropping concept's:
 `evaluation.failure_cause`.)
+
+Where Lift's fingers close on nothing beside a standing prism (its missed grasp), Grasp would choose
+Orient and Lift again over closed fingers and fail; Release may start there too, opening the hand and
+raising it, and in the two-level network Grasp ends there (`GraspEndingForRelease`) so that the root
+can choose it.
 """
 
 import collections
 import dataclasses
+from typing import Optional
 
 import numpy as np
 
@@ -35,10 +42,14 @@ class ReleaseConfig:
     fallen_tilt: float = 80.0  # Degrees: a prism tipped further lies on its side; Release cannot help.
     upright_tilt: float = 5.0  # Degrees: success needs the prism standing within this of upright.
     hand_distance_max: float = 0.15  # Pinch point to prism beyond which the prism is not in the hand, m.
+    # Release may also start where the opposed fingertips are closer than this, metres, without pinching
+    # the prism: Lift's missed grasp (Lift's own `missed_grasp_pinch`), the hand closed beside a standing
+    # prism, from which Orient cannot grasp it. None: only over a tipped prism.
+    missed_grasp_pinch: Optional[float] = lift_module.LiftConfig().missed_grasp_pinch
 
     FIELD_BOUNDS = dict(step_limit=configs.COUNT, rise=configs.POSITIVE, open_steps=configs.NON_NEGATIVE,
                         start_tilt=configs.DEGREES, fallen_tilt=configs.DEGREES, upright_tilt=configs.DEGREES,
-                        hand_distance_max=configs.POSITIVE)
+                        hand_distance_max=configs.POSITIVE, missed_grasp_pinch=configs.POSITIVE)
 
     def __post_init__(self):
         configs.check_fields(self)
@@ -48,14 +59,15 @@ class ReleaseConfig:
 
 
 class ReleaseConcept(concept.ConceptDefinition):
-    """Opens the hand over a prism tipped in it and raises the hand; succeeds once the prism stands."""
+    """Opens the hand over a prism tipped in it or beside it after a missed grasp, and raises the hand;
+    succeeds once the prism stands clear of it."""
 
     name = 'release'
     controlled_joints = concept.ARM_JOINTS
 
     def __init__(self, config: ReleaseConfig = ReleaseConfig()):
         super().__init__(config)
-        self._lift = lift_module.LiftConcept()
+        self.lift = lift_module.LiftConcept()
 
     def hard_coded_velocities(self):
         velocities = np.zeros(constants.NUM_JOINTS)
@@ -99,9 +111,40 @@ class ReleaseConcept(concept.ConceptDefinition):
             return (concept.hand_distance(world, self.config.hand_distance_max),)
         return ()
 
+    def missed_grasp(self, world) -> bool:
+        """Whether the fingers closed beside the prism without pinching it (with `missed_grasp_pinch`)."""
+        gap = self.config.missed_grasp_pinch
+        if gap is None:
+            return False
+        p = self.lift.pinch(world)
+        return p < gap and not self.lift.pinched(world, p)
+
     def can_start(self, world):
-        return (geometry.tilt_degrees(world.prism_xmat) > self.config.start_tilt
-                and not self._lift.succeeded(world, {}) and super().can_start(world))
+        tipped = geometry.tilt_degrees(world.prism_xmat) > self.config.start_tilt
+        return ((tipped or self.missed_grasp(world))
+                and not self.lift.succeeded(world, {}) and super().can_start(world))
+
+
+class GraspEndingForRelease(grasp_module.GraspConcept):
+    """Grasp that also ends, failed, where Release may start after a missed grasp, so that its selector
+    hands the root the choice of Release; plain Grasp would choose Orient or Lift again over closed
+    fingers."""
+
+    def __init__(self, release: ReleaseConcept, config: grasp_module.GraspConfig = grasp_module.GraspConfig()):
+        super().__init__(config)
+        self._release = release
+
+    def failure(self, world, context):
+        failure = super().failure(world, context)
+        if failure is None and self._release.missed_grasp(world):
+            return concept.Outcome.GRASP_MISSED
+        return failure
+
+    def measure(self, outcome, world, context):
+        if outcome is concept.Outcome.GRASP_MISSED:
+            return (concept.Measurement('fingertip gap', self._release.lift.pinch(world), '<',
+                                        self._release.config.missed_grasp_pinch, 'm'),)
+        return super().measure(outcome, world, context)
 
 
 class ReleaseController:

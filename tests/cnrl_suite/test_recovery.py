@@ -1,5 +1,6 @@
-"""Release, the network's way back from a prism tipped in the hand: its region, its goal, the rule that
-chooses it, and a tipped prism standing again in the full task."""
+"""Release, the network's way back from a prism tipped in the hand or a missed grasp: its region, its
+goal, the rule that chooses it, Grasp ending where it may start, and the prism grasped anew in the full
+task."""
 
 import math
 import types
@@ -14,6 +15,8 @@ from cnrl_suite import recovery
 from cnrl_suite import scripted
 from cnrl_suite import staging
 import tasks
+from tasks import grasp as grasp_module
+from tasks import lift
 from tasks import orient
 from tasks.shared import concept as concept_module
 from tasks.shared import constants
@@ -40,8 +43,11 @@ _IN_THE_HAND = _contacts(world_module.CONTACT_PRISM_TABLE, world_module.CONTACT_
 
 
 def _world(tilt=25.0, hand_offset=(0.0, 0.0, 0.02), prism_pos=_ON_TABLE, contacts=_IN_THE_HAND):
-    return helpers.synthetic_world(prism_pos=prism_pos, prism_xmat=_tilted_xmat(tilt),
-                                   pinch_pos=np.asarray(prism_pos) + hand_offset, contacts=contacts)
+    """The prism `tilt` degrees over, the fingertips 4 cm apart about the pinch point (on the prism)."""
+    pinch = np.asarray(prism_pos) + hand_offset
+    return helpers.synthetic_world(prism_pos=prism_pos, prism_xmat=_tilted_xmat(tilt), pinch_pos=pinch,
+                                   thumb_tip_pos=pinch - [0.02, 0.0, 0.0], finger_3_tip_pos=pinch + [0.02, 0.0, 0.0],
+                                   contacts=contacts)
 
 
 def test_release_may_start_only_over_a_prism_tipped_past_grasp_s_limit_near_the_hand():
@@ -54,6 +60,42 @@ def test_release_may_start_only_over_a_prism_tipped_past_grasp_s_limit_near_the_
     assert release.can_start(_world(contacts=_contacts(world_module.CONTACT_PRISM_TABLE)))  # Let go as it tipped.
     lifted = _ON_TABLE + np.array([0.0, 0.0, 0.1])
     assert not release.can_start(_world(prism_pos=lifted))  # Lifted: Staging-2's and Stack's to handle.
+
+
+def _closed_hand(gap, contacts=_contacts(world_module.CONTACT_PRISM_TABLE), tilt=0.0):
+    """A standing prism with the hand 1 cm above its centre and the opposed fingertips `gap` apart."""
+    pinch = _ON_TABLE + np.array([0.0, 0.0, 0.01])
+    return helpers.synthetic_world(prism_pos=_ON_TABLE, prism_xmat=_tilted_xmat(tilt), pinch_pos=pinch,
+                                   thumb_tip_pos=pinch - [gap / 2, 0.0, 0.0],
+                                   finger_3_tip_pos=pinch + [gap / 2, 0.0, 0.0], contacts=contacts)
+
+
+def test_release_may_start_where_the_hand_closed_beside_a_standing_prism():
+    release = recovery.ReleaseConcept()
+    assert release.config.missed_grasp_pinch == 0.032  # Lift's missed grasp.
+    assert release.can_start(_closed_hand(0.030))
+    assert not release.can_start(_closed_hand(0.035))  # Not closed so far.
+    pinching = _contacts(world_module.CONTACT_PRISM_TABLE, world_module.CONTACT_PRISM_THUMB,
+                         world_module.CONTACT_PRISM_FINGER_3)
+    assert not release.can_start(_closed_hand(0.030, contacts=pinching))  # On the prism: a grasp.
+    only_tipped = recovery.ReleaseConcept(recovery.ReleaseConfig(missed_grasp_pinch=None))
+    assert not only_tipped.can_start(_closed_hand(0.030))
+    assert only_tipped.can_start(_closed_hand(0.030, tilt=25.0))
+
+
+def test_grasp_ends_where_release_may_start_after_a_missed_grasp():
+    release = recovery.ReleaseConcept()
+    grasp = recovery.GraspEndingForRelease(release)
+    assert grasp.failure(_closed_hand(0.030), {}).value == 'grasp_missed'
+    assert [str(m) for m in grasp.measure(grasp.failure(_closed_hand(0.030), {}), _closed_hand(0.030), {})] == [
+        'fingertip gap 0.03 m < 0.032 m']
+    assert grasp.failure(_closed_hand(0.035), {}) is None
+    assert grasp.failure(_closed_hand(0.030, tilt=25.0), {}).value == 'prism_tipped'  # Grasp's own first.
+    plain = recovery.GraspEndingForRelease(recovery.ReleaseConcept(recovery.ReleaseConfig(missed_grasp_pinch=None)))
+    assert plain.failure(_closed_hand(0.030), {}) is None
+    assert isinstance(library.multilevel('scripted', recovery=True)[library.GRASP].definition,
+                      recovery.GraspEndingForRelease)
+    assert type(library.multilevel('scripted')[library.GRASP].definition) is grasp_module.GraspConcept
 
 
 def test_release_succeeds_once_the_prism_stands_clear_of_the_risen_hand():
@@ -101,9 +143,8 @@ def test_recovery_adds_release_last_and_the_rule_chooses_it_wherever_it_may_star
                                                                                       world=upright)[0] == 0
 
 
-def _tip_the_prism_in_the_hand(env):
-    """The scripted Staging-1 and Orient, the fingers closed on the prism, then the wrist turned until
-    the prism leans past 20 degrees on its bottom edge: a Lift gone wrong."""
+def _orient_over_the_prism(env):
+    """The world after the scripted Staging-1 and Orient."""
     timestep = env.reset()
     world = world_module.world_state_from_observation(timestep.observation)
     for definition, controller in ((staging.Staging1Concept(), scripted.Staging1Controller()),
@@ -116,7 +157,17 @@ def _tip_the_prism_in_the_hand(env):
             if definition.succeeded(world, context):
                 break
         assert definition.succeeded(world, context), definition.name
-    close = np.concatenate([np.zeros(constants.NUM_ARM_JOINTS), [5.0, 0.0, 5.0]])
+    return world
+
+
+_CLOSE = np.concatenate([np.zeros(constants.NUM_ARM_JOINTS), [5.0, 0.0, 5.0]])  # The opposed fingers.
+
+
+def _tip_the_prism_in_the_hand(env):
+    """After Orient, the fingers closed on the prism, then the wrist turned until the prism leans past
+    20 degrees on its bottom edge: a Lift gone wrong."""
+    _orient_over_the_prism(env)
+    close = _CLOSE
     for _ in range(30):
         timestep = env.step(close)
         world = world_module.world_state_from_observation(timestep.observation)
@@ -132,16 +183,38 @@ def _tip_the_prism_in_the_hand(env):
     raise AssertionError('the prism did not tip in the hand')
 
 
+def _close_the_hand_beside_the_prism(env):
+    """After Orient, the prism moved 7 cm aside of the finger line, standing, and the fingers closed on
+    nothing: a missed grasp."""
+    world = _orient_over_the_prism(env)
+    line = (world.thumb_tip_pos - world.finger_3_tip_pos)[:2]
+    aside = np.array([-line[1], line[0], 0.0]) / np.linalg.norm(line)
+    helpers.move_prism(env, world.prism_pos + 0.07 * aside)
+    for _ in range(30):
+        world = world_module.world_state_from_observation(env.step(_CLOSE).observation)
+        if lift.LiftConcept().pinch(world) < 0.031:
+            return world
+    raise AssertionError('the fingers did not close')
+
+
 @pytest.mark.parametrize('seed', [0, 1])
-def test_a_prism_tipped_in_the_hand_stands_again_and_may_be_grasped_anew(seed):
+@pytest.mark.parametrize('lose_the_grasp, grasp_ends, legal_then', [
+    (_tip_the_prism_in_the_hand, 'prism_tipped', [0.0, 0.0, 0.0, 0.0, 1.0]),  # Without Release: none.
+    (_close_the_hand_beside_the_prism, 'grasp_missed', [1.0, 0.0, 0.0, 0.0, 1.0]),  # Staging-1, not Grasp.
+])
+def test_a_grasp_gone_wrong_is_released_and_the_prism_may_be_grasped_anew(seed, lose_the_grasp, grasp_ends,
+                                                                          legal_then):
     network = library.multilevel('scripted', recovery=True)
     env = tasks.load('grasp_and_stack', seed=seed)
     try:
-        world = _tip_the_prism_in_the_hand(env)
+        world = lose_the_grasp(env)
+        assert network[library.GRASP].definition.failure(world, {}).value == grasp_ends
         loop = hierarchy.HierarchicalLoop(network, env, keep_trace=False)
         root = types.SimpleNamespace(node=network[library.ROOT])
         loop.world = world
-        assert loop.legal_actions(root).tolist() == [0.0, 0.0, 0.0, 0.0, 1.0]  # Without Release: none.
+        legal = loop.legal_actions(root)
+        assert legal.tolist() == legal_then
+        assert root.node.policy.select(None, legal, world=world)[0] == len(legal) - 1  # The rule: Release.
         release = network['release']
         context = release.begin(world)
         for steps in range(1, release.step_limit + 1):
