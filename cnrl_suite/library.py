@@ -193,7 +193,8 @@ def multilevel(concept_source: str = 'scripted', root_policy=None, grasp_policy=
     or 'noop' for both selectors, or {selector name: mode} (those left out mask); `regions` is
     'deployment' or 'training' (`REGIONS`); learned concepts come from `weights_dir` (default the
     shipped ones); `recovery` adds Release as the root's last child, which the rule chooses wherever
-    it may start, and ends Grasp where it may start after a missed grasp; `grip` is how Staging-2 and Stack hold the prism (`GRIPS`)."""
+    it may start, and ends Grasp where it may start after a missed grasp; `grip` is how Staging-2 and
+    Stack hold the prism (`GRIPS`)."""
     children = root_children('multilevel', recovery)
     grasp_policy = grasp_policy or rule_selector(
         GRASP_CHILDREN, lambda world, legal: _first_legal(_grasp_order(world), GRASP_CHILDREN, legal))

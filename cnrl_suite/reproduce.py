@@ -13,10 +13,10 @@ and the report. Each stage runs its recipe (`cnrl_suite.recipes`) into `DIR/runs
 concepts go to `DIR/weights/`, where the later stages read them. A control concept that ships short of
 the success target in its task is trained again at a seed of its own, in `DIR/runs/<stage>-attempt-2`,
 and if both fall short, the better trained on for the recipe's samples again, in
-`DIR/runs/<stage>-attempt-3` (`Budget.concept_attempts`, `Budget.fresh_attempts`); the best is kept. `DIR/pipeline.json` records each
-finished stage (atomically), so a run started again skips the finished stages and resumes the running
-one from its last checkpoint: a training stage from its own, the others (recording starts, evaluating,
-reporting) from their beginning.
+`DIR/runs/<stage>-attempt-3` (`Budget.concept_attempts`, `Budget.fresh_attempts`); the best is kept.
+`DIR/pipeline.json` records each finished stage (atomically), so a run started again skips the
+finished stages and resumes the running one from its last checkpoint: a training stage from its own,
+the others (recording starts, evaluating, reporting) from their beginning.
 """
 
 import dataclasses
@@ -95,6 +95,11 @@ class Budget:
     # Which network hands Lift over to the clone's demonstrations and its fine-tuning: the one being
     # trained, or (a tiny run's Orient never succeeds) the scripted one.
     lift_handoff_concepts: str = 'learned'
+
+    def __post_init__(self):
+        if self.concept_attempts < 1 or self.fresh_attempts < 1:
+            raise ValueError(f'Budget needs concept_attempts and fresh_attempts of 1 or more, got '
+                             f'{self.concept_attempts} and {self.fresh_attempts}')
 
 
 FULL = Budget('full')
@@ -207,7 +212,7 @@ class Pipeline:
         attempts = []
         for attempt in range(self.budget.concept_attempts):
             init_from = None
-            if attempts and attempt >= self.budget.fresh_attempts:
+            if attempt >= self.budget.fresh_attempts:
                 init_from = os.path.join(attempts[_best(attempts)]['run'], CONCEPT_CHECKPOINT)
             if attempts:
                 print(f'{recipe.concept}: {100 * attempts[-1]["shipped_success_rate"]:.0f}% in its task, short of '

@@ -133,6 +133,12 @@ def test_a_concept_short_of_the_target_is_trained_again_then_on_and_the_best_att
     assert init_froms == started_from
 
 
+@pytest.mark.parametrize('field', ['concept_attempts', 'fresh_attempts'])
+def test_a_budget_needs_at_least_one_attempt_and_one_from_nothing(field):
+    with pytest.raises(ValueError, match='concept_attempts and fresh_attempts of 1 or more, got'):
+        reproduce.Budget('bad', **{field: 0})
+
+
 def test_later_attempts_train_at_seeds_and_in_folders_of_their_own(tmp_path, monkeypatch):
     pipeline = reproduce.Pipeline(str(tmp_path), seed=0, budget=reproduce.FULL)
     trained = []
