@@ -114,10 +114,7 @@ class ReleaseConcept(concept.ConceptDefinition):
     def missed_grasp(self, world) -> bool:
         """Whether the fingers closed beside the prism without pinching it (with `missed_grasp_pinch`)."""
         gap = self.config.missed_grasp_pinch
-        if gap is None:
-            return False
-        p = self.lift.pinch(world)
-        return p < gap and not self.lift.pinched(world, p)
+        return gap is not None and self.lift.closed_on_air(world, gap)
 
     def can_start(self, world):
         tipped = geometry.tilt_degrees(world.prism_xmat) > self.config.start_tilt
@@ -142,8 +139,7 @@ class GraspEndingForRelease(grasp_module.GraspConcept):
 
     def measure(self, outcome, world, context):
         if outcome is concept.Outcome.GRASP_MISSED:
-            return (concept.Measurement('fingertip gap', self._release.lift.pinch(world), '<',
-                                        self._release.config.missed_grasp_pinch, 'm'),)
+            return (self._release.lift.fingertip_gap(world, self._release.config.missed_grasp_pinch),)
         return super().measure(outcome, world, context)
 
 

@@ -163,6 +163,15 @@ class LiftConcept(concept.ConceptDefinition):
         """Distance between the two opposed fingertips."""
         return geometry.distance(world.thumb_tip_pos, world.finger_3_tip_pos)
 
+    def closed_on_air(self, world, gap: float) -> bool:
+        """Whether the opposed fingertips are closer than `gap` without pinching the prism: a missed grasp."""
+        p = self.pinch(world)
+        return p < gap and not self.pinched(world, p)
+
+    def fingertip_gap(self, world, gap: float) -> concept.Measurement:
+        """The opposed fingertips' distance against `gap`, for a missed grasp."""
+        return concept.Measurement('fingertip gap', self.pinch(world), '<', gap, 'm')
+
     def pinched(self, world, p: float) -> bool:
         """Whether fingertips `p` apart count as pinching the prism."""
         if self.config.pinch_needs_prism_contact and not (
@@ -202,7 +211,7 @@ class LiftConcept(concept.ConceptDefinition):
         below = self.config.hand_below_prism
         if below is not None and world.pinch_pos[2] < world.prism_pos[2] - below and not self.pinched(world, p):
             return concept.Outcome.HAND_TOO_LOW
-        if p < self.config.missed_grasp_pinch and not self.pinched(world, p):
+        if self.closed_on_air(world, self.config.missed_grasp_pinch):
             return concept.Outcome.GRASP_MISSED
         return None
 
@@ -220,7 +229,7 @@ class LiftConcept(concept.ConceptDefinition):
             return (concept.Measurement('hand below the prism', float(world.prism_pos[2] - world.pinch_pos[2]),
                                         '>', c.hand_below_prism, 'm'),)
         if outcome is o.GRASP_MISSED:
-            return (concept.Measurement('fingertip gap', self.pinch(world), '<', c.missed_grasp_pinch, 'm'),)
+            return (self.fingertip_gap(world, c.missed_grasp_pinch),)
         return ()
 
     def reward(self, world, context, t):
