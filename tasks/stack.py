@@ -70,6 +70,10 @@ class StackConfig:
     # the policy must work out from the prism's and cube's quaternions which way to turn the wrist (what
     # it changed: docs/results.md, "What Stack does when it fails").
     signed_finger_line: bool = False
+    # Choice, off by default (Table 1): cube_pose gives the cube's orientation as whichever of its four
+    # quarter turns about the vertical (the cube looks the same in each) has its x axis nearest the
+    # finger line, so that the face to line up with is always within 45 degrees of the cube's x axis.
+    cube_pose_nearest_finger_line: bool = False
 
     FIELD_BOUNDS = dict(
         step_limit=configs.COUNT, alpha_theta=configs.POSITIVE, alpha_d=configs.POSITIVE,
@@ -122,13 +126,20 @@ class StackConcept(concept.ConceptDefinition):
             arm_joint_sin_cos=concept.joint_sin_cos(world.joint_pos[arm]),
             arm_joint_vel=world.joint_vel[arm].copy(),
             prism_pose=np.concatenate([world.prism_pos, world.prism_quat]),
-            cube_pose=np.concatenate([world.cube_pos, world.cube_quat]),
+            cube_pose=np.concatenate([world.cube_pos, self.cube_quat(world)]),
             prism_to_cube_distance=np.array([np.sqrt(to_cube @ to_cube)]),
             prism_to_cube=to_cube)
         if self.config.signed_finger_line:
             features['finger_line_yaw_pitch'] = concept.finger_line_yaw_pitch(world, self._axes,
                                                                               world.cube_xmat)
         return features
+
+    def cube_quat(self, world) -> np.ndarray:
+        """The cube's orientation as cube_pose gives it (`cube_pose_nearest_finger_line`)."""
+        if not self.config.cube_pose_nearest_finger_line:
+            return world.cube_quat.copy()
+        return geometry.quarter_turn_nearest_line(world.cube_quat, world.cube_xmat,
+                                                  geometry.finger_line(world.pinch_xmat))
 
     def errors(self, world):
         """(prism bottom to cube top, theta_xy, theta_z), the finger line measured in the cube's frame."""

@@ -2,6 +2,7 @@
 
 import math
 
+import mujoco
 import numpy as np
 
 _AXIS_INDEX = {'x': 0, 'y': 1, 'z': 2}
@@ -73,6 +74,20 @@ def alignment_error(angles: np.ndarray, axes: tuple) -> tuple:
     theta_xy = min(angles[i] for i in axes)
     theta_z = 90.0 - angles[2]
     return theta_xy, theta_z
+
+
+def quarter_turn_nearest_line(quat: np.ndarray, xmat: np.ndarray, line: np.ndarray) -> np.ndarray:
+    """The orientation `quat` (frame `xmat`) of a body that looks the same after a quarter turn about its z
+    axis (the cube), turned by the quarter turns that bring its x axis nearest `line`'s direction, so
+    that `line` lies within 45 degrees of it in the body's xy plane."""
+    local = line @ xmat.reshape(3, 3)
+    turns = round(math.atan2(local[1], local[0]) / (math.pi / 2))
+    if turns % 4 == 0:
+        return np.array(quat, dtype=float)
+    half = turns * math.pi / 4
+    turned = np.empty(4)
+    mujoco.mju_mulQuat(turned, np.asarray(quat, dtype=float), np.array([math.cos(half), 0., 0., math.sin(half)]))
+    return turned
 
 
 def tilt_degrees(xmat: np.ndarray) -> float:

@@ -51,3 +51,28 @@ def test_orient_signed_finger_line_is_an_option_that_matches_theta_xy():
     np.testing.assert_allclose(features['finger_line_yaw_pitch'] * 90, (90 - np.degrees(0.3), 0),
                                atol=1e-9)
     assert theta_xy == pytest.approx(90 - np.degrees(0.3))
+
+
+def _yaw_quat(degrees):
+    half = np.radians(degrees) / 2
+    return np.array([np.cos(half), 0., 0., np.sin(half)])
+
+
+def _xmat(quat):
+    w, z = quat[0], quat[3]
+    return np.array([[w * w - z * z, -2 * w * z, 0.], [2 * w * z, w * w - z * z, 0.], [0., 0., 1.]]).reshape(-1)
+
+
+@pytest.mark.parametrize('cube_yaw, heading, expected_yaw', [
+    (0, 10, 0),      # Already nearest the cube's x axis: unchanged.
+    (0, 80, 90),     # Nearest its y: described a quarter turn on.
+    (0, -100, -90),  # The directed line at -100 degrees: a quarter turn back.
+    (0, 170, 180),   # Against x: half a turn.
+    (30, 100, 120),  # Measured in the cube's frame: the line is 70 degrees from its x.
+    (30, 70, 30),    # 40 degrees from its x: unchanged.
+])
+def test_quarter_turn_nearest_line(cube_yaw, heading, expected_yaw):
+    quat = _yaw_quat(cube_yaw)
+    turned = geometry.quarter_turn_nearest_line(quat, _xmat(quat), _line(heading, pitch_deg=20))
+    expected = _yaw_quat(expected_yaw)
+    assert min(np.abs(turned - expected).max(), np.abs(turned + expected).max()) < 1e-12

@@ -222,6 +222,25 @@ def test_stack_signed_finger_line_is_a_state_option_measured_against_the_cube():
     assert env.observation_spec()['finger_line_yaw_pitch'].shape == (2,)
 
 
+def test_stack_cube_pose_nearest_finger_line_is_a_state_option():
+    def yawed(angle):
+        return np.array([[np.cos(angle), -np.sin(angle), 0.], [np.sin(angle), np.cos(angle), 0.],
+                         [0., 0., 1.]]).reshape(-1)
+    # The finger line 80 degrees from world x, over a cube yawed by 0.2 rad: 68.5 degrees from its x,
+    # 21.5 from its y, which the cube's pose then gives as its x: yaw 0.2 + pi / 2.
+    world = helpers.synthetic_world(pinch_xmat=yawed(np.radians(80)), cube_xmat=yawed(0.2),
+                                    cube_quat=[np.cos(0.1), 0., 0., np.sin(0.1)], cube_pos=[0.1, 0.2, 0.])
+    plain = stack.StackConcept().features(world, None)['cube_pose']
+    np.testing.assert_array_equal(plain, [0.1, 0.2, 0., np.cos(0.1), 0., 0., np.sin(0.1)])
+    concept = stack.StackConcept(stack.StackConfig(cube_pose_nearest_finger_line=True))
+    features = concept.features(world, None)
+    half = (0.2 + np.pi / 2) / 2
+    np.testing.assert_allclose(features['cube_pose'], [0.1, 0.2, 0., np.cos(half), 0., 0., np.sin(half)],
+                               atol=1e-12)
+    assert {name: value.size for name, value in features.items()} == concept.feature_sizes()
+    assert concept.errors(world) == stack.StackConcept().errors(world)  # Rewards and terminals unchanged.
+
+
 def test_lift_yaw_edge_starts_are_a_training_option():
     rng = np.random.RandomState(3)
     offsets = [lift._yaw_offset(lift.LiftConfig(start_yaw_edge_share=1.0), rng)  # pylint: disable=protected-access
