@@ -84,9 +84,9 @@ def quarter_turn_nearest_line(quat: np.ndarray, xmat: np.ndarray, line: np.ndarr
     turns = round(math.atan2(local[1], local[0]) / (math.pi / 2))
     if turns % 4 == 0:
         return np.array(quat, dtype=float)
-    half = turns * math.pi / 4
-    turned = np.empty(4)
-    mujoco.mju_mulQuat(turned, np.asarray(quat, dtype=float), np.array([math.cos(half), 0., 0., math.sin(half)]))
+    turn, turned = np.empty(4), np.empty(4)
+    mujoco.mju_axisAngle2Quat(turn, np.array([0., 0., 1.]), turns * math.pi / 2)
+    mujoco.mju_mulQuat(turned, np.asarray(quat, dtype=float), turn)
     return turned
 
 

@@ -42,12 +42,13 @@ def _contacts(*which):
 _IN_THE_HAND = _contacts(world_module.CONTACT_PRISM_TABLE, world_module.CONTACT_PRISM_HAND)
 
 
-def _world(tilt=25.0, hand_offset=(0.0, 0.0, 0.02), prism_pos=_ON_TABLE, contacts=_IN_THE_HAND):
-    """The prism `tilt` degrees over, the fingertips 4 cm apart about the pinch point (on the prism)."""
+def _world(tilt=25.0, hand_offset=(0.0, 0.0, 0.02), prism_pos=_ON_TABLE, contacts=_IN_THE_HAND, gap=0.04):
+    """The prism `tilt` degrees over, the opposed fingertips `gap` apart about the pinch point (4 cm: on
+    the prism)."""
     pinch = np.asarray(prism_pos) + hand_offset
     return helpers.synthetic_world(prism_pos=prism_pos, prism_xmat=_tilted_xmat(tilt), pinch_pos=pinch,
-                                   thumb_tip_pos=pinch - [0.02, 0.0, 0.0], finger_3_tip_pos=pinch + [0.02, 0.0, 0.0],
-                                   contacts=contacts)
+                                   thumb_tip_pos=pinch - [gap / 2, 0.0, 0.0],
+                                   finger_3_tip_pos=pinch + [gap / 2, 0.0, 0.0], contacts=contacts)
 
 
 def test_release_may_start_only_over_a_prism_tipped_past_grasp_s_limit_near_the_hand():
@@ -64,10 +65,7 @@ def test_release_may_start_only_over_a_prism_tipped_past_grasp_s_limit_near_the_
 
 def _closed_hand(gap, contacts=_contacts(world_module.CONTACT_PRISM_TABLE), tilt=0.0):
     """A standing prism with the hand 1 cm above its centre and the opposed fingertips `gap` apart."""
-    pinch = _ON_TABLE + np.array([0.0, 0.0, 0.01])
-    return helpers.synthetic_world(prism_pos=_ON_TABLE, prism_xmat=_tilted_xmat(tilt), pinch_pos=pinch,
-                                   thumb_tip_pos=pinch - [gap / 2, 0.0, 0.0],
-                                   finger_3_tip_pos=pinch + [gap / 2, 0.0, 0.0], contacts=contacts)
+    return _world(tilt=tilt, hand_offset=(0.0, 0.0, 0.01), contacts=contacts, gap=gap)
 
 
 def test_release_may_start_where_the_hand_closed_beside_a_standing_prism():
@@ -167,13 +165,12 @@ def _tip_the_prism_in_the_hand(env):
     """After Orient, the fingers closed on the prism, then the wrist turned until the prism leans past
     20 degrees on its bottom edge: a Lift gone wrong."""
     _orient_over_the_prism(env)
-    close = _CLOSE
     for _ in range(30):
-        timestep = env.step(close)
+        timestep = env.step(_CLOSE)
         world = world_module.world_state_from_observation(timestep.observation)
         if world.contacts[world_module.CONTACT_PRISM_THUMB] and world.contacts[world_module.CONTACT_PRISM_FINGER_3]:
             break
-    turn = close.copy()
+    turn = _CLOSE.copy()
     turn[4] = -0.8  # Joint 5, the wrist, rad/s.
     for _ in range(30):
         timestep = env.step(turn)

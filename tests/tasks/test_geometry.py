@@ -1,5 +1,6 @@
 """The finger line's orientation measures, at constructed lines and frames."""
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -54,13 +55,15 @@ def test_orient_signed_finger_line_is_an_option_that_matches_theta_xy():
 
 
 def _yaw_quat(degrees):
-    half = np.radians(degrees) / 2
-    return np.array([np.cos(half), 0., 0., np.sin(half)])
+    quat = np.empty(4)
+    mujoco.mju_axisAngle2Quat(quat, np.array([0., 0., 1.]), np.radians(degrees))
+    return quat
 
 
 def _xmat(quat):
-    w, z = quat[0], quat[3]
-    return np.array([[w * w - z * z, -2 * w * z, 0.], [2 * w * z, w * w - z * z, 0.], [0., 0., 1.]]).reshape(-1)
+    xmat = np.empty(9)
+    mujoco.mju_quat2Mat(xmat, quat)
+    return xmat
 
 
 @pytest.mark.parametrize('cube_yaw, heading, expected_yaw', [

@@ -203,11 +203,14 @@ def test_lift_signed_finger_line_is_a_state_option():
     assert env.observation_spec()['finger_line_yaw_pitch'].shape == (2,)
 
 
+def _yawed(angle):
+    """The row-major rotation matrix of a turn by `angle` radians about the world's z axis."""
+    return np.array([[np.cos(angle), -np.sin(angle), 0.], [np.sin(angle), np.cos(angle), 0.],
+                     [0., 0., 1.]]).reshape(-1)
+
+
 def test_stack_signed_finger_line_is_a_state_option_measured_against_the_cube():
-    def yawed(angle):
-        return np.array([[np.cos(angle), -np.sin(angle), 0.], [np.sin(angle), np.cos(angle), 0.],
-                         [0., 0., 1.]]).reshape(-1)
-    world = helpers.synthetic_world(pinch_xmat=yawed(0.3))  # Finger line 17.2 degrees from world x.
+    world = helpers.synthetic_world(pinch_xmat=_yawed(0.3))  # Finger line 17.2 degrees from world x.
     assert 'finger_line_yaw_pitch' not in stack.StackConcept().features(world, None)
     concept = stack.StackConcept(stack.StackConfig(signed_finger_line=True))
     features = concept.features(world, None)
@@ -215,7 +218,7 @@ def test_stack_signed_finger_line_is_a_state_option_measured_against_the_cube():
     # The cube's nearest face is its x: turning the line back by 17.2 degrees lines it up.
     np.testing.assert_allclose(features['finger_line_yaw_pitch'] * 90, (-np.degrees(0.3), 0), atol=1e-9)
     # The cube yawed by 0.5 rad: now the line is 11.5 degrees short of its x, the other way.
-    turned = helpers.synthetic_world(pinch_xmat=yawed(0.3), cube_xmat=yawed(0.5))
+    turned = helpers.synthetic_world(pinch_xmat=_yawed(0.3), cube_xmat=_yawed(0.5))
     np.testing.assert_allclose(concept.features(turned, None)['finger_line_yaw_pitch'] * 90,
                                (np.degrees(0.2), 0), atol=1e-9)
     env = tasks.load('stack', seed=0, signed_finger_line=True)
@@ -223,12 +226,9 @@ def test_stack_signed_finger_line_is_a_state_option_measured_against_the_cube():
 
 
 def test_stack_cube_pose_nearest_finger_line_is_a_state_option():
-    def yawed(angle):
-        return np.array([[np.cos(angle), -np.sin(angle), 0.], [np.sin(angle), np.cos(angle), 0.],
-                         [0., 0., 1.]]).reshape(-1)
     # The finger line 80 degrees from world x, over a cube yawed by 0.2 rad: 68.5 degrees from its x,
     # 21.5 from its y, which the cube's pose then gives as its x: yaw 0.2 + pi / 2.
-    world = helpers.synthetic_world(pinch_xmat=yawed(np.radians(80)), cube_xmat=yawed(0.2),
+    world = helpers.synthetic_world(pinch_xmat=_yawed(np.radians(80)), cube_xmat=_yawed(0.2),
                                     cube_quat=[np.cos(0.1), 0., 0., np.sin(0.1)], cube_pos=[0.1, 0.2, 0.])
     plain = stack.StackConcept().features(world, None)['cube_pose']
     np.testing.assert_array_equal(plain, [0.1, 0.2, 0., np.cos(0.1), 0., 0., np.sin(0.1)])
