@@ -3,7 +3,8 @@
 
 A concept's recipe is its TRPO training run in its own task (the task's config changes, TRPO's, the
 budget and the evaluations); Stack's also records its starts from the network first: the states in
-which the network hands over to Stack, under the Orient and Lift trained before it. The shipped Lift
+which the network hands over to Stack, under the Orient and Lift trained before it, and its run is
+then trained on at another seed (`STACK_FINE_TUNE`). The shipped Lift
 then replaces the one Stack's starts were recorded under: the scripted Lift cloned where the network
 hands Lift over, with that Lift's TRPO config and task changes (`LIFT_CLONE`), and fine-tuned inside
 the network (`LIFT_IN_NETWORK`). A selector's recipe is its DQN run over the frozen concepts, each
@@ -42,6 +43,15 @@ class ConceptRecipe:
                 raise ValueError(f'the {self.concept} recipe starts from recorded hand-offs: give their file')
             overrides.update(recorded_starts=recorded_starts, recorded_start_share=self.recorded_start_share)
         return overrides
+
+
+@dataclasses.dataclass(frozen=True)
+class FineTuneRecipe:
+    """A concept's run trained on from its last checkpoint for `steps` more samples at a seed of its own,
+    in the same task, TRPO config and evaluations (`train_concept --init-from RUN/trpo.npz`)."""
+    concept: str
+    steps: int
+    shipped_seed: int
 
 
 @dataclasses.dataclass(frozen=True)
@@ -93,9 +103,11 @@ LIFT = ConceptRecipe(
                         signed_finger_line=True),
     trpo_overrides=dict(scale_actions=True, initial_log_std=-1.0, value_time_limit=50, max_kl=0.02,
                         entropy_coeff=0.01))
-STACK = ConceptRecipe('stack', recorded_start_share=0.5, trpo_overrides=dict(value_time_limit=50), shipped_seed=1)
+STACK = ConceptRecipe('stack', recorded_start_share=0.5, task_overrides=dict(cube_pose_nearest_finger_line=True),
+                      trpo_overrides=dict(value_time_limit=50), shipped_seed=2)
 CONCEPTS = (ORIENT, LIFT, STACK)  # In the order their starts need.
 STACK_STARTS = HandoffRecipe('stack', episodes=2000, task_episodes=20, shipped_seed=6000)
+STACK_FINE_TUNE = FineTuneRecipe('stack', steps=500_000, shipped_seed=3)
 # The shipped Lift: the scripted Lift's successful episodes from 600 of the network's hand-offs (under
 # the Orient above), fitted; then 300,000 samples on live hand-offs, kept if the network (fixed rules,
 # masks) succeeds in more of 1,000 episodes at seed 3000.
@@ -123,12 +135,14 @@ def concept_recipe(concept: str) -> ConceptRecipe:
 
 def matches(recipe: ConceptRecipe, settings: Mapping[str, Any]) -> bool:
     """Whether a `train_concept` run's settings (its `progress.json`'s) are `recipe`'s, whatever its seed
-    and wherever its recorded starts are."""
+    and wherever its recorded starts are. A fine-tuned run changes nothing of the TRPO config it starts
+    from (whose own provenance names its recipe)."""
     overrides = dict(settings.get('overrides', {}))
     overrides.pop('recorded_starts', None)
     expected = dict(recipe.task_overrides)
     if recipe.recorded_start_share:
         expected['recorded_start_share'] = recipe.recorded_start_share
+    trpo_overrides = {} if settings.get('init_from') else dict(recipe.trpo_overrides)
     return (settings.get('concept') == recipe.concept and overrides == expected
-            and dict(settings.get('trpo_overrides', {})) == dict(recipe.trpo_overrides)
+            and dict(settings.get('trpo_overrides', {})) == trpo_overrides
             and settings.get('replay_failed_starts', 0.0) == recipe.replay_failed_starts)

@@ -5,7 +5,8 @@
     reproduce.Pipeline('runs/reproduce-0', seed=0).run()
 
 Stages, in the order their inputs need (`STAGES`): Orient, Lift, Stack's starts recorded from the
-network under this run's Orient and Lift, Stack on them, the scripted Lift cloned where the network
+network under this run's Orient and Lift, Stack on them, Stack trained on at another seed (kept if it
+does as well in its task), the scripted Lift cloned where the network
 hands Lift over (it replaces the Lift), that clone fine-tuned inside the network (kept if the network
 does better), the Grasp selector, the root over it, two 500-episode evaluations of the network (masking
 children outside their regions, and without masks, as the paper evaluated) on a seed no training drew,
@@ -43,16 +44,17 @@ from cnrl_suite.training import selector as selector_training
 from cnrl_suite.training import shipping
 from tasks.shared import recorded_starts
 
-STAGES = ('orient', 'lift', 'stack_handoffs', 'stack', 'lift_clone', 'lift_in_network', 'grasp_selector',
-          'root_selector', 'evaluation', 'report')
+STAGES = ('orient', 'lift', 'stack_handoffs', 'stack', 'stack_fine_tune', 'lift_clone', 'lift_in_network',
+          'grasp_selector', 'root_selector', 'evaluation', 'report')
 NEEDS = {'lift': (), 'orient': (), 'stack_handoffs': ('orient', 'lift'), 'stack': ('stack_handoffs',),
-         'lift_clone': ('orient', 'lift', 'stack_handoffs'), 'lift_in_network': ('lift_clone', 'stack'),
-         'grasp_selector': ('orient', 'lift_in_network'), 'root_selector': ('grasp_selector', 'stack'),
-         'evaluation': ('root_selector',), 'report': ('evaluation',)}
+         'stack_fine_tune': ('stack',), 'lift_clone': ('orient', 'lift', 'stack_handoffs'),
+         'lift_in_network': ('lift_clone', 'stack_fine_tune'), 'grasp_selector': ('orient', 'lift_in_network'),
+         'root_selector': ('grasp_selector', 'stack_fine_tune'), 'evaluation': ('root_selector',),
+         'report': ('evaluation',)}
 # Each stage's number in its seed (`stage_seed`), fixed when the stage was added, so that a new stage
 # leaves the others' seeds as they were.
 SEED_NUMBERS = {'orient': 0, 'lift': 1, 'stack_handoffs': 2, 'stack': 3, 'grasp_selector': 4, 'root_selector': 5,
-                'evaluation': 6, 'report': 7, 'lift_clone': 8, 'lift_in_network': 9}
+                'evaluation': 6, 'report': 7, 'lift_clone': 8, 'lift_in_network': 9, 'stack_fine_tune': 10}
 STATE_FILE = 'pipeline.json'
 CONCEPT_CHECKPOINT = 'trpo.npz'  # A concept run's last checkpoint, which a later attempt trains on from.
 
@@ -232,17 +234,24 @@ class Pipeline:
         """One training of `recipe`'s concept, shipped into the weights: the first at the stage's seed in
         `runs/<concept>`, the k-th after it at a seed of its own in `runs/<concept>-attempt-<k+1>`,
         starting from `init_from` (a checkpoint in this run's folder) when given."""
+        seed = self.stage_seed(recipe.concept) if attempt == 0 else self.stage_seed(recipe.concept, 2, attempt)
+        run = os.path.join('runs', recipe.concept if attempt == 0 else f'{recipe.concept}-attempt-{attempt + 1}')
+        return self._train_concept(recipe, recorded, run, seed, self.budget.concept_steps or recipe.steps,
+                                   init_from, stage=recipe.concept)
+
+    def _train_concept(self, recipe: recipes.ConceptRecipe, recorded: Optional[str], run: str, seed: int,
+                       steps: int, init_from: Optional[str], stage: str) -> dict:
+        """`steps` TRPO samples of `recipe`'s run into `run` at `seed` (from `init_from`, a checkpoint in
+        this run's folder, when given), shipped into the weights."""
         b = self.budget
         config = training.ConceptTrainingConfig(
-            recipe.concept, steps=b.concept_steps or recipe.steps, task_overrides=recipe.overrides(recorded),
+            recipe.concept, steps=steps, task_overrides=recipe.overrides(recorded),
             workers=self.workers, eval_every=b.concept_eval_every or recipe.eval_every,
             eval_episodes=b.concept_eval_episodes or recipe.eval_episodes,
             replay_failed_starts=recipe.replay_failed_starts, init_from=init_from and self.path(init_from))
-        trpo = dataclasses.replace(trpo_config.TRPOConfig(), **recipe.trpo_overrides)
-        seed = self.stage_seed(recipe.concept) if attempt == 0 else self.stage_seed(recipe.concept, 2, attempt)
-        run = os.path.join('runs', recipe.concept if attempt == 0 else f'{recipe.concept}-attempt-{attempt + 1}')
+        trpo = dataclasses.replace(trpo_config.TRPOConfig(), **recipe.trpo_overrides)  # A checkpoint's too.
         result = training.train_concept(config, trpo, self.path(run), seed, progress_bar=True,
-                                        command=f'launch.reproduce stage {recipe.concept} (seed {seed})')
+                                        command=f'launch.reproduce stage {stage} (seed {seed})')
         shipped = self._ship(recipe, run)
         return dict(run=run, seed=seed, env_steps=result.env_steps, env_steps_to_95=result.env_steps_to_95,
                     final_success_rate=result.final_success_rate,
@@ -263,12 +272,35 @@ class Pipeline:
     def _lift(self) -> dict:
         return self._concept(recipes.LIFT)
 
-    def _stack(self) -> dict:
+    def _stack_recipe(self):
+        """Stack's recipe and its recorded starts; without hand-offs, the recipe on its task's own starts."""
         recorded = self.state['stages']['stack_handoffs']['starts'] and self.handoffs_path
         if not recorded:
+            return dataclasses.replace(recipes.STACK, recorded_start_share=0.0), None
+        return recipes.STACK, recorded
+
+    def _stack(self) -> dict:
+        recipe, recorded = self._stack_recipe()
+        if not recorded:
             print('no hand-offs were recorded: Stack trains on its task\'s own starts')
-            return self._concept(dataclasses.replace(recipes.STACK, recorded_start_share=0.0))
-        return self._concept(recipes.STACK, recorded)
+        return self._concept(recipe, recorded)
+
+    def _stack_fine_tune(self) -> dict:
+        """The kept Stack run trained on from its last checkpoint (`recipes.STACK_FINE_TUNE`), shipped if
+        it does at least as well in its task on the same episodes; else the Stack before it is shipped
+        again."""
+        recipe, recorded = self._stack_recipe()
+        before = self.state['stages']['stack']
+        init_from = os.path.join(before['run'], CONCEPT_CHECKPOINT)
+        steps = self.budget.concept_steps or recipes.STACK_FINE_TUNE.steps
+        record = self._train_concept(recipe, recorded, os.path.join('runs', 'stack_fine_tune'),
+                                     self.stage_seed('stack_fine_tune'), steps, init_from, 'stack_fine_tune')
+        kept = record['shipped_success_rate'] >= before['shipped_success_rate']
+        if not kept:
+            print(f'stack_fine_tune: {100 * record["shipped_success_rate"]:.0f}% in its task, short of the '
+                  f'{100 * before["shipped_success_rate"]:.0f}% before it: shipping {before["run"]} again')
+            self._ship(recipe, before['run'])
+        return dict(record, kept=kept, shipped_success_rate_before=before['shipped_success_rate'])
 
     def _stack_handoffs(self) -> dict:
         """The network's hand-offs to Stack, under this run's Orient and Lift (Stack scripted: it is

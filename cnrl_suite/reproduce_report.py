@@ -18,7 +18,8 @@ from cnrl_suite.training import runs
 
 # The paper's figures beside each stage (its concepts trained on 16 workers; it gives no wall times).
 PAPER = {'orient': '2-3 M samples', 'lift': 'over 7.5 M samples', 'stack': '2-3 M samples',
-         'stack_handoffs': '', 'lift_clone': '', 'lift_in_network': '', 'grasp_selector': 'not given',
+         'stack_handoffs': '', 'stack_fine_tune': '', 'lift_clone': '', 'lift_in_network': '',
+         'grasp_selector': 'not given',
          'root_selector': 'within 22,000 transitions',
          'evaluation': '500 of 500 episodes', 'report': ''}
 CONCEPT_STAGES = ('orient', 'lift', 'stack')
@@ -75,6 +76,11 @@ def _stage_rows(state):
         elif stage in SELECTOR_STAGES:
             done = (f'{_count(record["env_steps"])} transitions', _count(record['env_steps_to_95']),
                     f'{100 * record["final_success_rate"]:.0f}% at its last evaluation')
+        elif stage == 'stack_fine_tune':
+            kept = 'kept' if record['kept'] else 'not kept'
+            done = (f'{_count(record["env_steps"])} samples on', _count(record['env_steps_to_95']),
+                    f'{100 * record["shipped_success_rate"]:.0f}% of {record["shipped_episodes"]} in its task, '
+                    f'{100 * record["shipped_success_rate_before"]:.0f}% before ({kept})')
         elif stage == 'lift_clone':
             done = (f'{record["demonstrations"]:,} scripted episodes of {record["episodes"]:,}', '',
                     f'{round(record["success_rate"] * record["eval_episodes"])} of {record["eval_episodes"]} hand-offs')
@@ -129,7 +135,7 @@ def write(pipeline) -> dict:
     seed, summary = _record_episode(pipeline)
     machine = state['machine']
     stages = state['stages']
-    samples = sum(_samples(stages[s]) for s in CONCEPT_STAGES + ('lift_in_network',))
+    samples = sum(_samples(stages[s]) for s in CONCEPT_STAGES + ('stack_fine_tune', 'lift_in_network'))
     transitions = sum(stages[s]['env_steps'] for s in SELECTOR_STAGES)
     command = (f'python -m launch.reproduce --out {pipeline.out_dir} --seed {pipeline.seed}'
                + (f' --workers {pipeline.workers}' if pipeline.workers is not None else '')

@@ -3,14 +3,15 @@
   python -m launch.reproduce --out runs/reproduce-0 --seed 0 [--workers 2] [--stages orient,lift] [--smoke]
 
 Runs the paper's pipeline with the recipes the shipped network was made with (`cnrl_suite.recipes`):
-Orient, Lift, Stack's starts recorded from the network under this run's Orient and Lift, Stack on them,
-the scripted Lift cloned where the network hands Lift over and fine-tuned in the network (the Lift the
-network then runs), the Grasp selector, the root over it, 500 episodes with masks and 500 without on a
-seed no training drew, and `OUT/report.md` (learning curves, samples and wall time per stage, the
-network's failed episodes with their activations, the paper's figures beside them, a rerun recording
-and a video). It prints the stage, a bar and the time left. Started again with the same flags it skips the finished
-stages and resumes the running one from its last checkpoint, after any kill. `--stages` runs some
-stages (with what they need already finished); `--smoke` runs every stage on a tiny budget.
+Orient, Lift, Stack's starts recorded from the network under this run's Orient and Lift, Stack on them
+and then trained on at another seed, the scripted Lift cloned where the network hands Lift over and
+fine-tuned in the network (the Lift the network then runs), the Grasp selector, the root over it, 500
+episodes with masks and 500 without on a seed no training drew, and `OUT/report.md` (learning curves,
+samples and wall time per stage, the network's failed episodes with their activations, the paper's
+figures beside them, a rerun recording and a video). It prints the stage, a bar and the time left.
+Started again with the same flags it skips the finished stages and resumes the running one from its last
+checkpoint, after any kill. `--stages` runs some stages (with what they need already finished); `--smoke`
+runs every stage on a tiny budget.
 """
 
 import argparse

@@ -7,6 +7,7 @@ a shipped concept runs with the terminals it was trained in.
 import os
 import shutil
 import subprocess
+from typing import Optional
 
 from agents import checkpointing
 from cnrl_suite import evaluation
@@ -56,6 +57,51 @@ def ship_clone(clone_dir: str, dest: str) -> dict:
     return provenance
 
 
+def _training_provenance(run_dir: str, checkpoint_file: str) -> dict:
+    """What a `train_concept` run's checkpoint `checkpoint_file` was trained with: the commands, seed,
+    overrides, wall time, the samples at which training evaluations first reached 95% and 100%, the
+    recipe it followed, and (fine-tuned) the provenance of the checkpoint it started from."""
+    progress = runs.read_json(os.path.join(run_dir, runs.PROGRESS_FILE))
+    settings = progress['settings']
+    evaluations = progress['evaluations']
+    provenance = dict(
+        concept=settings['concept'], commands=progress.get('commands', []), seed=settings['seed'],
+        overrides=settings.get('overrides', {}), trpo_overrides=settings.get('trpo_overrides', {}),
+        checkpoint=f'{checkpoint_file} of {run_dir}', wall_seconds=round(progress['wall_seconds']),
+        machine='2 CPU cores, no GPU',
+        first_training_evaluation_at_95_percent=runs.first_evaluation_reaching(evaluations, runs.SUCCESS_TARGET),
+        first_training_evaluation_at_100_percent=runs.first_evaluation_reaching(evaluations, 1.0),
+        training_evaluation_episodes=progress.get('eval_episodes'))
+    recipe = [r.concept for r in recipes.CONCEPTS if recipes.matches(r, settings)]
+    provenance['recipe'] = recipe[0] if recipe else None  # The `cnrl_suite.recipes` recipe it followed.
+    if settings.get('init_from'):
+        provenance['init_from'] = settings['init_from']
+        provenance['init_from_provenance'] = base_provenance(settings['init_from'])
+    if settings.get('network_handoffs'):
+        provenance['network_handoffs'] = dict(share=settings['network_handoffs'],
+                                              weights=settings.get('handoff_weights'),
+                                              concepts=settings.get('handoff_concepts', 'learned'),
+                                              concept_weights=progress.get('handoff_concept_weights'))
+    overrides = provenance['overrides']
+    if overrides.get('recorded_starts'):
+        recorded = recorded_starts.RecordedStarts(overrides['recorded_starts'])
+        provenance['recorded_starts_commands'] = recorded.commands
+        provenance['recorded_starts_concept_weights'] = recorded.concept_weights
+    return provenance
+
+
+def base_provenance(checkpoint: str) -> Optional[dict]:
+    """The provenance of a checkpoint a run was fine-tuned from: the shipped `.json` beside it, or, for a
+    `train_concept` run's own checkpoint, what that run was trained with; None where neither is there."""
+    shipped = os.path.splitext(checkpoint)[0] + '.json'
+    if os.path.exists(shipped):
+        return runs.read_json(shipped)
+    run_dir = os.path.dirname(checkpoint)
+    if os.path.exists(os.path.join(run_dir, runs.PROGRESS_FILE)):
+        return _training_provenance(run_dir, os.path.basename(checkpoint))
+    return None
+
+
 def ship_concept(run_dir: str, dest: str, checkpoint: str = 'last', episodes: int = 100, seed: int = 0) -> dict:
     """Copies `run_dir`'s checkpoint (`'last'`: `trpo.npz`, `'best'`: `best.npz`) to `dest/<concept>.npz`,
     evaluates it in the concept's task with the overrides it was trained with, and writes
@@ -63,52 +109,27 @@ def ship_concept(run_dir: str, dest: str, checkpoint: str = 'last', episodes: in
     which training evaluations first reached 95% and 100%, and this evaluation. Returns that provenance.
 
     A fine-tuned run also carries the provenance of the checkpoint it started from (the `.json` beside
-    it), a run on recorded starts the command that recorded them, and a run on network hand-offs the
-    digests of the frozen concepts that made them.
+    it, or the run it came from), a run on recorded starts the command that recorded them, and a run on
+    network hand-offs the digests of the frozen concepts that made them.
     """
-    progress_path = os.path.join(run_dir, runs.PROGRESS_FILE)
-    if not os.path.exists(progress_path):
+    if not os.path.exists(os.path.join(run_dir, runs.PROGRESS_FILE)):
         raise ValueError(f'{run_dir} holds no train_concept run (no {runs.PROGRESS_FILE})')
     if checkpoint not in ('last', 'best'):
         raise ValueError(f"`checkpoint` must be 'last' or 'best', got {checkpoint!r}")
-    progress = runs.read_json(progress_path)
-    settings = progress['settings']
-    concept, overrides = settings['concept'], settings.get('overrides', {})
-    evaluations = progress['evaluations']
     source = os.path.join(run_dir, 'trpo.npz' if checkpoint == 'last' else 'best.npz')
+    provenance = _training_provenance(run_dir, os.path.basename(source))
+    concept, overrides = provenance['concept'], provenance['overrides']
     os.makedirs(dest, exist_ok=True)
     weights = os.path.join(dest, f'{concept}.npz')
     copy_atomically(source, weights)
     measured = evaluation.evaluate_concept_checkpoint(concept, os.path.relpath(weights), episodes, seed,
                                                       overrides)
-    provenance = dict(
-        concept=concept,
+    provenance.update(
         weights=f'{concept}.npz (agents.trpo checkpoint: policy, value function, observation normalizer)',
-        commands=progress.get('commands', []), seed=settings['seed'], overrides=overrides,
-        trpo_overrides=settings.get('trpo_overrides', {}),
         checkpoint=f'{checkpoint} ({os.path.basename(source)} of {run_dir})',
-        trained_env_steps=measured.trained_steps, wall_seconds=round(progress['wall_seconds']),
-        machine='2 CPU cores, no GPU', code_commit=_commit(),
-        first_training_evaluation_at_95_percent=runs.first_evaluation_reaching(evaluations, runs.SUCCESS_TARGET),
-        first_training_evaluation_at_100_percent=runs.first_evaluation_reaching(evaluations, 1.0),
-        training_evaluation_episodes=progress.get('eval_episodes'),
+        trained_env_steps=measured.trained_steps, code_commit=_commit(),
         evaluation=dict(command=_evaluation_command(concept, weights, episodes, seed, overrides),
                         episodes=episodes, seed=seed, success_rate=measured.success_rate,
                         outcomes=measured.outcomes, mean_return=round(measured.mean_return, 3)))
-    recipe = [r.concept for r in recipes.CONCEPTS if recipes.matches(r, settings)]
-    provenance['recipe'] = recipe[0] if recipe else None  # The `cnrl_suite.recipes` recipe it followed.
-    if settings.get('init_from'):
-        base_json = os.path.splitext(settings['init_from'])[0] + '.json'
-        provenance['init_from'] = settings['init_from']
-        provenance['init_from_provenance'] = runs.read_json(base_json) if os.path.exists(base_json) else None
-    if settings.get('network_handoffs'):
-        provenance['network_handoffs'] = dict(share=settings['network_handoffs'],
-                                              weights=settings.get('handoff_weights'),
-                                              concepts=settings.get('handoff_concepts', 'learned'),
-                                              concept_weights=progress.get('handoff_concept_weights'))
-    if overrides.get('recorded_starts'):
-        recorded = recorded_starts.RecordedStarts(overrides['recorded_starts'])
-        provenance['recorded_starts_commands'] = recorded.commands
-        provenance['recorded_starts_concept_weights'] = recorded.concept_weights
     runs.write_json_atomically(os.path.join(dest, f'{concept}.json'), provenance)
     return provenance

@@ -24,18 +24,36 @@ def _flags(command, parser):
     return parser.parse_args(shlex.split(command)[3:])
 
 
-@pytest.mark.parametrize('recipe', [recipes.ORIENT, recipes.STACK], ids=lambda r: r.concept)
-def test_each_shipped_concept_was_trained_with_its_recipe(recipe):
-    provenance = _provenance(recipe.concept)
+def _check_recipe_run(provenance, recipe, steps, seed):
     (command,) = provenance['commands']
     flags = _flags(command, train_concept._parser())  # pylint: disable=protected-access
-    assert (flags.concept, flags.steps, flags.seed) == (recipe.concept, recipe.steps, recipe.shipped_seed)
+    assert (flags.concept, flags.steps, flags.seed) == (recipe.concept, steps, seed)
     assert (flags.eval_every, flags.eval_episodes) == (recipe.eval_every, recipe.eval_episodes)
     assert flags.replay_failed_starts == recipe.replay_failed_starts
-    assert provenance['trpo_overrides'] == dict(recipe.trpo_overrides)
-    assert recipes.matches(recipe, dict(concept=recipe.concept, overrides=provenance['overrides'],
-                                        trpo_overrides=provenance['trpo_overrides'],
+    assert recipes.matches(recipe, dict(concept=flags.concept, overrides=provenance['overrides'],
+                                        trpo_overrides=provenance['trpo_overrides'], init_from=flags.init_from,
                                         replay_failed_starts=flags.replay_failed_starts))
+    return flags
+
+
+def test_the_shipped_orient_was_trained_with_its_recipe():
+    recipe = recipes.ORIENT
+    provenance = _provenance('orient')
+    _check_recipe_run(provenance, recipe, recipe.steps, recipe.shipped_seed)
+    assert provenance['trpo_overrides'] == dict(recipe.trpo_overrides)
+
+
+def test_the_shipped_stack_is_its_recipe_trained_on_with_the_fine_tuning_recipe():
+    recipe, fine_tune = recipes.STACK, recipes.STACK_FINE_TUNE
+    provenance = _provenance('stack')
+    flags = _check_recipe_run(provenance, recipe, fine_tune.steps, fine_tune.shipped_seed)
+    assert fine_tune.concept == 'stack' and provenance['trpo_overrides'] == {}  # The checkpoint's config.
+    base = provenance['init_from_provenance']
+    base_flags = _check_recipe_run(base, recipe, recipe.steps, recipe.shipped_seed)
+    assert flags.init_from == provenance['init_from'] == os.path.join(base_flags.out, 'trpo.npz')
+    assert base['trpo_overrides'] == dict(recipe.trpo_overrides)
+    assert provenance['overrides'] == base['overrides'] == recipe.overrides(base['overrides']['recorded_starts'])
+    assert 'init_from' not in base and provenance['recipe'] == base['recipe'] == 'stack'
 
 
 def test_the_shipped_lift_is_the_clone_recipe_fine_tuned_with_the_in_network_recipe():
@@ -68,6 +86,15 @@ def test_the_shipped_stack_starts_were_recorded_with_the_hand_off_recipe():
     recipe = recipes.STACK_STARTS
     assert (flags.concept, flags.episodes, flags.task_episodes, flags.seed) == (
         recipe.concept, recipe.episodes, recipe.task_episodes, recipe.shipped_seed)
+
+
+def test_a_fine_tuned_run_matches_with_the_config_of_its_checkpoint():
+    settings = dict(concept='lift', overrides=dict(recipes.LIFT.task_overrides), replay_failed_starts=0.3)
+    assert recipes.matches(recipes.LIFT, dict(settings, trpo_overrides=dict(recipes.LIFT.trpo_overrides)))
+    assert not recipes.matches(recipes.LIFT, settings)  # From nothing, the paper's TRPO: not the recipe.
+    assert recipes.matches(recipes.LIFT, dict(settings, init_from='runs/lift-1/trpo.npz'))
+    assert not recipes.matches(recipes.LIFT, dict(settings, init_from='runs/lift-1/trpo.npz',
+                                                  trpo_overrides=dict(max_kl=0.05)))
 
 
 def test_a_run_with_other_settings_does_not_match():

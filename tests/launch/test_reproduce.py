@@ -69,6 +69,16 @@ def test_a_smoke_run_killed_in_a_stage_resumes_and_skips_the_finished_ones(tmp_p
     assert clone['settings']['trpo_overrides'] == dict(recipes.LIFT.trpo_overrides)  # The Lift recipe's.
     assert clone['overrides'] == dict(recipes.LIFT.task_overrides)
     assert '| lift_in_network | 2,048 samples |' in report and ' of 2 hand-offs |' in report
+    stack, fine_tune = state['stages']['stack'], state['stages']['stack_fine_tune']
+    assert (fine_tune['run'], fine_tune['init_from']) == ('runs/stack_fine_tune', f'{stack["run"]}/trpo.npz')
+    assert fine_tune['seed'] == reproduce.Pipeline('unused', seed=3).stage_seed('stack_fine_tune')
+    assert fine_tune['shipped_success_rate_before'] == stack['shipped_success_rate']
+    assert '| stack_fine_tune | 2,048 samples on |' in report
+    shipped_stack = json.loads((out / 'weights' / 'stack.json').read_text())
+    if fine_tune['kept']:  # The fine-tuned Stack, with the run it went on from.
+        assert shipped_stack['init_from_provenance']['checkpoint'] == f'trpo.npz of {out / stack["run"]}'
+    else:
+        assert shipped_stack['checkpoint'] == f'last (trpo.npz of {out / stack["run"]})'
     again = subprocess.run(command, cwd=_REPO, env=env, check=True, capture_output=True, text=True, timeout=600)
     assert again.stdout.count('finished earlier, skipped') == len(reproduce.STAGES)
 
@@ -131,6 +141,28 @@ def test_a_concept_short_of_the_target_is_trained_again_then_on_and_the_best_att
     assert record['shipped_success_rate'] == rates[kept - 1] and record['env_steps'] == 1000 + kept - 1
     assert shipped == shipped_again
     assert init_froms == started_from
+
+
+@pytest.mark.parametrize('before, after, kept', [(0.99, 0.99, True), (0.99, 1.0, True), (0.99, 0.98, False)])
+def test_the_fine_tuned_stack_is_kept_unless_it_does_worse_in_its_task(tmp_path, monkeypatch, before, after, kept):
+    pipeline = reproduce.Pipeline(str(tmp_path), seed=0, budget=reproduce.FULL)
+    pipeline.state['stages'].update(stack_handoffs=dict(starts=10),
+                                    stack=dict(run='runs/stack-attempt-2', shipped_success_rate=before))
+    trained, shipped = [], []
+
+    def train(recipe, recorded, run, seed, steps, init_from, stage):
+        trained.append((recipe, recorded, run, seed, steps, init_from, stage))
+        return dict(run=run, shipped_success_rate=after)
+
+    monkeypatch.setattr(pipeline, '_train_concept', train)
+    monkeypatch.setattr(pipeline, '_ship', lambda recipe, run: shipped.append(run))
+    record = pipeline._stack_fine_tune()
+    assert trained == [(recipes.STACK, pipeline.handoffs_path, 'runs/stack_fine_tune',
+                        pipeline.stage_seed('stack_fine_tune'), recipes.STACK_FINE_TUNE.steps,
+                        'runs/stack-attempt-2/trpo.npz', 'stack_fine_tune')]
+    assert record == dict(run='runs/stack_fine_tune', shipped_success_rate=after, kept=kept,
+                          shipped_success_rate_before=before)
+    assert shipped == ([] if kept else ['runs/stack-attempt-2'])  # The Stack before it, shipped again.
 
 
 @pytest.mark.parametrize('field', ['concept_attempts', 'fresh_attempts'])

@@ -131,6 +131,20 @@ def test_init_from_fine_tunes_the_shipped_stack_on_recorded_starts(tmp_path):
     assert provenance['recorded_starts_commands'] == ['python -m launch.handoffs --seed 7']
     assert provenance['recorded_starts_concept_weights'] == [{}]  # Recorded without concept weights.
 
+    # Trained on from that run's own checkpoint: the chain goes through the run, then the shipped Stack.
+    again = tmp_path / 'stack-ft-2'
+    _run('--concept', 'stack', '--steps', '1024', '--out', str(again), '--eval-every', '1', '--eval-episodes', '1',
+         '--workers', '0', '--no-progress', '--seed', '5', '--init-from', str(out / 'trpo.npz'),
+         '--set', f'recorded_starts={str(starts)!r}')
+    subprocess.run([sys.executable, '-m', 'launch.ship_weights', '--run', str(again), '--episodes', '1',
+                    '--dest', str(dest)], cwd=_REPO, check=True, capture_output=True, text=True, timeout=600)
+    chained = json.loads((dest / 'stack.json').read_text())
+    run = chained['init_from_provenance']
+    assert (chained['seed'], chained['init_from'], run['seed']) == (5, str(out / 'trpo.npz'), 0)
+    assert run['commands'] == json.loads((out / 'progress.json').read_text())['commands']
+    assert run['checkpoint'] == f'trpo.npz of {out}' and 'evaluation' not in run  # Not shipped itself.
+    assert run['init_from_provenance'] == base and run['overrides'] == provenance['overrides']
+
 
 def test_network_handoff_flags_reach_the_run_and_are_checked(capsys):
     from launch import train_concept  # pylint: disable=g-import-not-at-top
