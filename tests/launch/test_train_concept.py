@@ -96,7 +96,8 @@ def test_evaluate_concept_reports_the_shipped_stack(tmp_path):
                             timeout=600)
     assert 'of 3 episodes succeeded' in result.stdout
     summary = json.loads(out.read_text())
-    assert summary['trained_steps'] == 1000448
+    with open(os.path.join(_REPO, 'assets', 'weights', 'stack.json')) as f:
+        assert summary['trained_steps'] == json.load(f)['trained_env_steps'] == 500736  # Its last training's.
     assert sum(summary['outcomes'].values()) == 3
 
 
