@@ -6,18 +6,18 @@
 
 Stages, in the order their inputs need (`STAGES`): Orient, Lift, Stack's starts recorded from the
 network under this run's Orient and Lift, Stack on them, Stack trained on at another seed (kept if it
-does as well in its task), the scripted Lift cloned where the network
-hands Lift over (it replaces the Lift), that clone fine-tuned inside the network (kept if the network
-does better), the Grasp selector, the root over it, two 500-episode evaluations of the network (masking
-children outside their regions, and without masks, as the paper evaluated) on a seed no training drew,
-and the report. Each stage runs its recipe (`cnrl_suite.recipes`) into `DIR/runs/<stage>`; trained
-concepts go to `DIR/weights/`, where the later stages read them. A control concept that ships short of
-the success target in its task is trained again at a seed of its own, in `DIR/runs/<stage>-attempt-2`,
-and if both fall short, the better trained on for the recipe's samples again, in
-`DIR/runs/<stage>-attempt-3` (`Budget.concept_attempts`, `Budget.fresh_attempts`); the best is kept.
-`DIR/pipeline.json` records each finished stage (atomically), so a run started again skips the
-finished stages and resumes the running one from its last checkpoint: a training stage from its own,
-the others (recording starts, evaluating, reporting) from their beginning.
+does as well in its task), the scripted Lift cloned where the network hands Lift over (it replaces the
+Lift), that clone fine-tuned inside the network (kept if the network does better), the Grasp selector,
+the root over it, two 500-episode evaluations of the network (masking children outside their regions,
+and without masks, as the paper evaluated) on a seed no training drew, and the report. Each stage runs
+its recipe (`cnrl_suite.recipes`) into `DIR/runs/<stage>`; trained concepts go to `DIR/weights/`, where
+the later stages read them. A control concept that ships short of the success target in its task is
+trained again at a seed of its own, in `DIR/runs/<stage>-attempt-2`, and if both fall short, the better
+trained on for the recipe's samples again, in `DIR/runs/<stage>-attempt-3` (`Budget.concept_attempts`,
+`Budget.fresh_attempts`); the best is kept. `DIR/pipeline.json` records each finished stage
+(atomically), so a run started again skips the finished stages and resumes the running one from its last
+checkpoint: a training stage from its own, the others (recording starts, evaluating, reporting) from
+their beginning.
 """
 
 import dataclasses
@@ -249,7 +249,8 @@ class Pipeline:
             workers=self.workers, eval_every=b.concept_eval_every or recipe.eval_every,
             eval_episodes=b.concept_eval_episodes or recipe.eval_episodes,
             replay_failed_starts=recipe.replay_failed_starts, init_from=init_from and self.path(init_from))
-        trpo = dataclasses.replace(trpo_config.TRPOConfig(), **recipe.trpo_overrides)  # A checkpoint's too.
+        # From `init_from` too: that checkpoint was trained with the recipe's config.
+        trpo = dataclasses.replace(trpo_config.TRPOConfig(), **recipe.trpo_overrides)
         result = training.train_concept(config, trpo, self.path(run), seed, progress_bar=True,
                                         command=f'launch.reproduce stage {stage} (seed {seed})')
         shipped = self._ship(recipe, run)
