@@ -67,7 +67,7 @@ class ReleaseConcept(concept.ConceptDefinition):
 
     def __init__(self, config: ReleaseConfig = ReleaseConfig()):
         super().__init__(config)
-        self.lift = lift_module.LiftConcept()
+        self._lift = lift_module.LiftConcept()
 
     def hard_coded_velocities(self):
         velocities = np.zeros(constants.NUM_JOINTS)
@@ -114,12 +114,16 @@ class ReleaseConcept(concept.ConceptDefinition):
     def missed_grasp(self, world) -> bool:
         """Whether the fingers closed beside the prism without pinching it (with `missed_grasp_pinch`)."""
         gap = self.config.missed_grasp_pinch
-        return gap is not None and self.lift.closed_on_air(world, gap)
+        return gap is not None and self._lift.closed_on_air(world, gap)
+
+    def missed_grasp_measurement(self, world) -> concept.Measurement:
+        """The fingertip gap that `missed_grasp` judged, for the ending of the concept that missed."""
+        return self._lift.fingertip_gap(world, self.config.missed_grasp_pinch)
 
     def can_start(self, world):
         tipped = geometry.tilt_degrees(world.prism_xmat) > self.config.start_tilt
         return ((tipped or self.missed_grasp(world))
-                and not self.lift.succeeded(world, {}) and super().can_start(world))
+                and not self._lift.succeeded(world, {}) and super().can_start(world))
 
 
 class GraspEndingForRelease(grasp_module.GraspConcept):
@@ -139,7 +143,7 @@ class GraspEndingForRelease(grasp_module.GraspConcept):
 
     def measure(self, outcome, world, context):
         if outcome is concept.Outcome.GRASP_MISSED:
-            return (self._release.lift.fingertip_gap(world, self._release.config.missed_grasp_pinch),)
+            return (self._release.missed_grasp_measurement(world),)
         return super().measure(outcome, world, context)
 
 
