@@ -77,16 +77,15 @@ class _StackStart:
             self.tilt = geometry.tilt_degrees(event['world'].prism_xmat)
 
 
-def test_the_firm_grip_turns_a_prism_grasped_off_its_centre_less_and_stacks_it():
-    # Episode 597 at seed 3000: the learned Lift closes 1.9 cm from the prism's centre along its length,
-    # and the prism turns about the finger line on Staging-2's carry. Held as Stack was trained, it
-    # reaches Stack 65 degrees from level and Stack runs out of time; held firmly, it turns less, and
-    # less again in Stack's hands, and is stacked.
+def test_the_firm_grip_turns_a_prism_in_the_hand_less_and_stacks_it():
+    # Episode 227 at seed 6000: held as Stack was trained, the prism has turned 78 degrees from level in
+    # the hand by Stack's first step and Stack runs out of time; held firmly, it has turned 54 degrees
+    # and is stacked.
     outcomes, tilts = {}, {}
     for grip in library.GRIPS:
-        loop = hierarchy.loop_at_episode(library.build('multilevel', 'learned', grip=grip), 3000, 597)
+        loop = hierarchy.loop_at_episode(library.build('multilevel', 'learned', grip=grip), 6000, 227)
         loop.logger = start = _StackStart()
         outcomes[grip] = loop.run_episode().outcome.value
         tilts[grip] = start.tilt
     assert outcomes == {'firm': 'success', 'moderate': 'time_limit'}, (outcomes, tilts)
-    assert tilts['moderate'] > 60 and tilts['firm'] < tilts['moderate'] - 5, tilts
+    assert tilts['moderate'] > 70 and tilts['firm'] < tilts['moderate'] - 15, tilts

@@ -26,7 +26,14 @@ def _flags(command, parser):
 
 def _check_recipe_run(provenance, recipe, steps, seed):
     (command,) = provenance['commands']
-    flags = _flags(command, train_concept._parser())  # pylint: disable=protected-access
+    words = shlex.split(command)
+    init_from = None
+    if '--init-from' in words:  # A run's checkpoint, not in the repository: the parser would look for it.
+        at = words.index('--init-from')
+        init_from = words[at + 1]
+        del words[at:at + 2]
+    flags = train_concept._parser().parse_args(words[3:])  # pylint: disable=protected-access
+    flags.init_from = init_from
     assert (flags.concept, flags.steps, flags.seed) == (recipe.concept, steps, seed)
     assert (flags.eval_every, flags.eval_episodes) == (recipe.eval_every, recipe.eval_episodes)
     assert flags.replay_failed_starts == recipe.replay_failed_starts

@@ -22,20 +22,20 @@ def test_shards_are_contiguous_and_cover_every_episode_once():
 
 
 def test_a_shard_starting_at_episode_k_runs_the_serial_runs_episode_k():
-    # Episode 41 at seed 2000 fails (Staging-2 puts the prism on the table): its record carries a cause
-    # and its ends.
+    # Episode 59 at seed 2000 fails (Stack runs out of its steps, then the episode out of its): its
+    # record carries a cause and its ends.
     network = library.build('multilevel', 'learned')
-    serial = evaluation.run_episodes(network, seed=2000, first=0, count=43)
-    shard = evaluation.run_episodes(network, seed=2000, first=40, count=3)
-    assert [dataclasses.asdict(r) for r in shard] == [dataclasses.asdict(r) for r in serial[40:]]
-    assert [r.index for r in shard] == [40, 41, 42]
-    assert shard[1].cause == 'staging_2: prism_touched_table' and not shard[1].success
-    assert hierarchy.loop_at_episode(network, 2000, 41).run_episode().env_steps == shard[1].env_steps
+    serial = evaluation.run_episodes(network, seed=2000, first=0, count=61)
+    shard = evaluation.run_episodes(network, seed=2000, first=58, count=3)
+    assert [dataclasses.asdict(r) for r in shard] == [dataclasses.asdict(r) for r in serial[58:]]
+    assert [r.index for r in shard] == [58, 59, 60]
+    assert shard[1].cause == 'stack: time_limit' and not shard[1].success
+    assert hierarchy.loop_at_episode(network, 2000, 59).run_episode().env_steps == shard[1].env_steps
     # Records merge in episode order, whichever worker returned them first.
-    split = serial[:40] + shard
+    split = serial[:58] + shard
     merged = evaluation.summarize(list(reversed(split)), seed=2000, wall_seconds=1.0)
     whole = evaluation.summarize(serial, seed=2000, wall_seconds=2.0)
-    assert _result(merged) == _result(whole) and whole.failed_episodes[0]['episode'] == 41
+    assert _result(merged) == _result(whole) and whole.failed_episodes[0]['episode'] == 59
     with pytest.raises(ValueError, match='not episodes 0, 1, ...'):
         evaluation.summarize(split[1:], seed=2000, wall_seconds=1.0)
 
