@@ -21,19 +21,23 @@ def _provenance(concept):
 
 
 def _flags(command, parser):
-    return parser.parse_args(shlex.split(command)[3:])
+    """A launcher command's flags; its `--init-from` (a run's checkpoint, not in the repository) is taken
+    as written, not looked for."""
+    words = shlex.split(command)[3:]
+    init_from = None
+    if '--init-from' in words:
+        at = words.index('--init-from')
+        init_from = words[at + 1]
+        del words[at:at + 2]
+    flags = parser.parse_args(words)
+    if init_from is not None:
+        flags.init_from = init_from
+    return flags
 
 
 def _check_recipe_run(provenance, recipe, steps, seed):
     (command,) = provenance['commands']
-    words = shlex.split(command)
-    init_from = None
-    if '--init-from' in words:  # A run's checkpoint, not in the repository: the parser would look for it.
-        at = words.index('--init-from')
-        init_from = words[at + 1]
-        del words[at:at + 2]
-    flags = train_concept._parser().parse_args(words[3:])  # pylint: disable=protected-access
-    flags.init_from = init_from
+    flags = _flags(command, train_concept._parser())  # pylint: disable=protected-access
     assert (flags.concept, flags.steps, flags.seed) == (recipe.concept, steps, seed)
     assert (flags.eval_every, flags.eval_episodes) == (recipe.eval_every, recipe.eval_episodes)
     assert flags.replay_failed_starts == recipe.replay_failed_starts
