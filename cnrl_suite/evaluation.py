@@ -109,7 +109,7 @@ def policy_summary(network_name: str, concepts: str, checkpoints: Dict[str, Opti
       network_name: 'flat' or 'multilevel'.
       concepts: the concept source.
       checkpoints: {selector name: its DQN checkpoint, or None for its rule}.
-      recovery: whether the root has Release (`library.multilevel(recovery=True)`).
+      recovery: whether the root has Release and Restack (`library.multilevel(recovery=True)`).
     """
     summary = {'root_policy': checkpoints.get(library.ROOT) or 'rule', 'recovery': recovery}
     if network_name == 'multilevel':
@@ -121,14 +121,18 @@ def policy_summary(network_name: str, concepts: str, checkpoints: Dict[str, Opti
 
 def failure_cause(terminations, selectors) -> str:
     """The last control concept that ended short of success in a failed episode, and how; if none
-    failed on its own, the one that the episode's end cut short. A recovery concept (Release) is blamed
-    only when nothing else failed: one that fails after another concept lost the prism did not lose it."""
+    failed on its own, the one that the episode's end cut short. A recovery concept (Release, Restack)
+    is blamed only when nothing else failed, and then the first to fail: one that fails after another
+    concept lost the prism did not lose it."""
     failed = [t for t in terminations if t.concept not in selectors and t.reason is not Outcome.SUCCESS]
     if not failed:
         return 'no control concept failed'
-    failed = [t for t in failed if t.concept not in library.RECOVERY_CONCEPTS] or failed
-    last = ([t for t in failed if not t.episode_end] or failed)[-1]
-    return f'{last.concept}: {last.how}'
+    own = [t for t in failed if t.concept not in library.RECOVERY_CONCEPTS]
+    if own:
+        blamed = ([t for t in own if not t.episode_end] or own)[-1]
+    else:
+        blamed = ([t for t in failed if not t.episode_end] or failed)[0]
+    return f'{blamed.concept}: {blamed.how}'
 
 
 @dataclasses.dataclass

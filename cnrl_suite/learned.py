@@ -92,13 +92,15 @@ def dqn_selector_policies(checkpoints, network_name: str, concept_source: str,
 
 
 def _check_recovery(path: str, recovery: bool) -> None:
-    """Raises CheckpointError where a root was trained with Release among its children (`train_selector
-    --recovery`) and is deployed without it, or the other way round: its number of actions differs."""
+    """Raises CheckpointError where a root was trained with Release and Restack among its children
+    (`train_selector --recovery`) and is deployed without them, or the other way round: its number of
+    actions differs."""
     state = checkpointing.run_state(path) or {}
     trained = bool(state.get('settings', {}).get('recovery', False))
     if trained != recovery:
         raise checkpointing.CheckpointError(
-            path, 'a root trained with Release (train_selector --recovery) runs only in a network with it: '
+            path, 'a root trained with Release and Restack (train_selector --recovery) runs only in a network '
+                  'with them: '
                   f'{"add" if trained else "drop"} --recovery (recovery=True in library.build)')
 
 

@@ -28,8 +28,10 @@ FLAT_CHILDREN = ('staging_1', 'orient', 'lift', 'staging_2', 'stack')
 MULTILEVEL_CHILDREN = ('staging_1', 'grasp', 'staging_2', 'stack')
 GRASP_CHILDREN = ('orient', 'lift')
 STAGING_CONCEPTS = ('staging_1', 'staging_2')  # The classical IK concepts every network has.
-RELEASE = recovery_module.ReleaseConcept.name  # The root's last child with `recovery=True`.
-RECOVERY_CONCEPTS = (RELEASE,)  # Concepts that only win back what another concept lost.
+# The root's last two children with `recovery=True`, in this order.
+RELEASE = recovery_module.ReleaseConcept.name
+RESTACK = recovery_module.RestackConcept.name
+RECOVERY_CONCEPTS = (RELEASE, RESTACK)  # Concepts that only win back what another concept lost.
 GRASP = grasp_module.GraspConcept.name
 # The selectors of each network, and the `build` keyword that gives each its policy.
 SELECTOR_POLICY_KEYWORDS = {
@@ -56,7 +58,7 @@ DEPLOYMENT_START_CHANGES = {'stack': {'d_max': STACK_START_DISTANCE}}
 # are unchanged either way; which does better depends on the Stack policy (docs/experiments.md,
 # "Version 0.17").
 GRIPS = ('moderate', 'firm')
-HOLDING_CONCEPTS = ('staging_2', 'stack')  # The concepts whose fingers the firm grip sets.
+HOLDING_CONCEPTS = ('staging_2', 'stack', RESTACK)  # The concepts whose fingers the firm grip sets.
 
 
 def staging_concepts():
@@ -145,13 +147,17 @@ def _grasp_order(world):
     return ('lift', 'orient') if _ORIENT.succeeded(world, {}) else ('orient', 'lift')
 
 
-def _release_first(children, rule):
-    """`rule`, but Release wherever it may start: there no other child of the root may."""
-    release = children.index(RELEASE)
+def _recovery_first(children, rule):
+    """`rule`, but Release wherever it may start (there no other child of the root may), else Restack
+    wherever it may start (there Stack has just stalled)."""
+    release, restack = children.index(RELEASE), children.index(RESTACK)
 
-    def with_release(world, legal):
-        return release if legal[release] else rule(world, legal)
-    return with_release
+    def with_recovery(world, legal):
+        for index in (release, restack):
+            if legal[index]:
+                return index
+        return rule(world, legal)
+    return with_recovery
 
 
 def rule_selector(children, rule):
@@ -166,17 +172,38 @@ def release_concept() -> concepts.ControlConcept:
                                    state_transform=transforms.world_passthrough(RELEASE), kind='classical')
 
 
+def restack_concept() -> concepts.ControlConcept:
+    """Restack (`cnrl_suite.recovery`): lifts a prism Stack left on the cube unstacked and sets it down
+    again over the cube's centre."""
+    definition = recovery_module.RestackConcept()
+    return concepts.ControlConcept(definition, scripted.RestackController(definition.config),
+                                   state_transform=transforms.world_passthrough(RESTACK), kind='classical')
+
+
+def recovery_concepts(control: list) -> list:
+    """Release and Restack, with the Stack in `control` replaced by one that ends where it stalls
+    (`recovery.StackEndingForRestack`), its policy and regions as they were."""
+    restack = restack_concept()
+    for node in control:
+        if node.name == stack.StackConcept.name:
+            region = node.validity
+            node.definition = recovery_module.StackEndingForRestack(node.definition.config, restack.definition)
+            node.validity = validity.ValidityRegion(node.definition, start_changes=region.start_changes,
+                                                    **region.changes)
+    return [release_concept(), restack]
+
+
 def root_children(network_name: str, recovery: bool = False) -> tuple:
-    """The root selector's children in `network_name`, with Release last when `recovery`."""
+    """The root selector's children in `network_name`, with Release and Restack last when `recovery`."""
     if network_name not in NETWORKS:
         raise ValueError(f'unknown network {network_name!r}; valid networks are {", ".join(NETWORKS)}')
     children = MULTILEVEL_CHILDREN if network_name == 'multilevel' else FLAT_CHILDREN
-    return children + (RELEASE,) if recovery else children
+    return children + (RELEASE, RESTACK) if recovery else children
 
 
 def _root_rule(children, grasp_names, recovery):
     rule = _stage_rule(children, grasp_names)
-    return _release_first(children, rule) if recovery else rule
+    return _recovery_first(children, rule) if recovery else rule
 
 
 def _invalid_child(invalid_child, selector: str) -> str:
@@ -192,17 +219,19 @@ def multilevel(concept_source: str = 'scripted', root_policy=None, grasp_policy=
     """The paper's two-level network. Policies default to the fixed rules; `invalid_child` is 'mask'
     or 'noop' for both selectors, or {selector name: mode} (those left out mask); `regions` is
     'deployment' or 'training' (`REGIONS`); learned concepts come from `weights_dir` (default the
-    shipped ones); `recovery` adds Release as the root's last child, which the rule chooses wherever
-    it may start, and ends Grasp where it may start after a missed grasp; `grip` is how Staging-2 and
-    Stack hold the prism (`GRIPS`)."""
+    shipped ones); `recovery` adds Release and Restack as the root's last children, which the rule
+    chooses wherever they may start, ends Grasp where Release may start after a missed grasp and Stack
+    where it stalls (`cnrl_suite.recovery`); `grip` is how Staging-2, Stack and Restack hold the prism
+    (`GRIPS`)."""
     children = root_children('multilevel', recovery)
     grasp_policy = grasp_policy or rule_selector(
         GRASP_CHILDREN, lambda world, legal: _first_legal(_grasp_order(world), GRASP_CHILDREN, legal))
     root_policy = root_policy or rule_selector(children, _root_rule(children, lambda world: ('grasp',),
                                                                     recovery))
-    release = [release_concept()] if recovery else []
+    control = control_concepts(concept_source, regions, weights_dir)
+    recovery_nodes = recovery_concepts(control) if recovery else []
     # With Release, Grasp ends where Release may start, so that the root can choose it.
-    grasp = (recovery_module.GraspEndingForRelease(release[0].definition) if recovery
+    grasp = (recovery_module.GraspEndingForRelease(recovery_nodes[0].definition) if recovery
              else grasp_module.GraspConcept())
     nodes = [
         concepts.SelectorConcept(grasp_and_stack.GraspAndStackConcept(), children, root_policy,
@@ -211,8 +240,8 @@ def multilevel(concept_source: str = 'scripted', root_policy=None, grasp_policy=
         concepts.SelectorConcept(grasp, GRASP_CHILDREN, grasp_policy,
                                  invalid_child=_invalid_child(invalid_child, GRASP)),
         *staging_concepts(),
-        *release,
-        *control_concepts(concept_source, regions, weights_dir),
+        *recovery_nodes,
+        *control,
     ]
     return network_module.ConceptNetwork(ROOT, hold_with(nodes, grip))
 
@@ -221,16 +250,17 @@ def flat(concept_source: str = 'scripted', root_policy=None, invalid_child='mask
          regions='deployment', weights_dir: Optional[str] = None,
          recovery: bool = False, grip: str = 'moderate') -> network_module.ConceptNetwork:
     """The paper's single-level network: one selector over all five control concepts (and Release
-    with `recovery`, and the holding concepts' `grip`, as in `multilevel`)."""
+    and Restack with `recovery`, and the holding concepts' `grip`, as in `multilevel`)."""
     children = root_children('flat', recovery)
     root_policy = root_policy or rule_selector(children, _root_rule(children, _grasp_order, recovery))
+    control = control_concepts(concept_source, regions, weights_dir)
     nodes = [
         concepts.SelectorConcept(grasp_and_stack.GraspAndStackConcept(), children, root_policy,
                                  invalid_child=_invalid_child(invalid_child, ROOT),
                                  state_transform=selector_state()),
         *staging_concepts(),
-        *([release_concept()] if recovery else []),
-        *control_concepts(concept_source, regions, weights_dir),
+        *(recovery_concepts(control) if recovery else []),
+        *control,
     ]
     return network_module.ConceptNetwork(ROOT, hold_with(nodes, grip))
 

@@ -1,5 +1,5 @@
-"""Release: a way back for the network when the prism tips in the closing hand, or the hand closes
-beside it.
+"""Ways back for the network: Release, when the prism tips in the closing hand or the hand closes
+beside it, and Restack, when Stack sets the prism down on the cube a little off.
 
 Orient and Lift end with Grasp's `prism_tipped` when the prism leans past 15 degrees in the fingers, and
 then no child of the root may start: Staging-1 and Grasp need the prism upright, Staging-2 and Stack
@@ -15,6 +15,14 @@ Where Lift's fingers close on nothing beside a standing prism (its missed grasp)
 Orient and Lift again over closed fingers and fail; Release may start there too, opening the hand and
 raising it, and in the two-level network Grasp ends there (`GraspEndingForRelease`) so that the root
 can choose it.
+
+Stack sometimes sets the prism down on the cube about a centimetre off the top's centre, or turned past
+its 10 degrees, and neither slides nor turns it the rest of the way: it runs out its steps, and too few
+of the episode's are left to carry the prism back and stack again. With Restack in the network, Stack
+ends (`stalled`) once the prism has rested on the cube unstacked for a few steps
+(`StackEndingForRestack`), and Restack, a classical concept, lifts the prism 2 cm, centres it over the
+cube with the finger line at the cube's nearest face and sets it down again
+(`scripted.RestackController`).
 """
 
 import collections
@@ -24,8 +32,10 @@ from typing import Optional
 import numpy as np
 
 from cnrl_suite import kinematics
+from cnrl_suite import staging
 from tasks import grasp as grasp_module
 from tasks import lift as lift_module
+from tasks import stack as stack_module
 from tasks.shared import concept
 from tasks.shared import configs
 from tasks.shared import constants
@@ -165,3 +175,101 @@ class ReleaseController:
         if self._steps <= self._config.open_steps:
             return np.zeros(constants.NUM_ARM_JOINTS)
         return kinematics.servo(self._target, world.joint_pos)
+
+
+@dataclasses.dataclass(frozen=True)
+class RestackConfig:
+    step_limit: int = 40  # Choice: room to rise, centre and lower the prism, and to lower it again once.
+    # Steps the prism rests on the cube unstacked, Restack free to start, before Stack ends. Choice.
+    stall_steps: int = 6
+    rise: float = 0.02  # How far Restack lifts the prism off the cube before centring it, metres. Choice.
+    hand_distance_max: float = staging.StagingConfig().hand_distance_max  # Staging-2's: the prism is lost.
+    finger_close_command: float = stack_module.StackConfig().finger_close_command  # Stack's grip.
+
+    FIELD_BOUNDS = dict(
+        step_limit=configs.COUNT, stall_steps=configs.COUNT, rise=configs.POSITIVE,
+        hand_distance_max=configs.POSITIVE,
+        finger_close_command=configs.between(-constants.FINGER_VELOCITY_LIMIT, constants.FINGER_VELOCITY_LIMIT))
+
+    def __post_init__(self):
+        configs.check_fields(self)
+
+
+class RestackConcept(concept.ConceptDefinition):
+    """Lifts a held prism that rests on the cube unstacked, centres it over the cube and sets it down
+    again; succeeds where Stack does."""
+
+    name = 'restack'
+    controlled_joints = concept.ARM_JOINTS
+
+    def __init__(self, config: RestackConfig = RestackConfig()):
+        super().__init__(config)
+        self._stack = stack_module.StackConcept()
+        self._carry = staging.Staging2Concept(staging.StagingConfig(hand_distance_max=config.hand_distance_max))
+
+    def hard_coded_velocities(self):
+        velocities = np.zeros(constants.NUM_JOINTS)
+        velocities[constants.NUM_ARM_JOINTS:] = self.config.finger_close_command
+        return velocities
+
+    def feature_sizes(self):
+        return collections.OrderedDict(prism_to_cube_top=3)
+
+    def features(self, world, context):
+        return collections.OrderedDict(prism_to_cube_top=world.cube_top_pos - world.prism_bottom_pos)
+
+    def reward(self, world, context, t):
+        return 0.0
+
+    def reward_bounds(self):
+        return 0.0, 0.0
+
+    def succeeded(self, world, context):
+        return self._stack.succeeded(world, context)
+
+    def failure(self, world, context):
+        return self._carry.failure(world, context)  # Staging-2's: the prism on the table, or out of the hand.
+
+    def measure(self, outcome, world, context):
+        return self._carry.measure(outcome, world, context)
+
+    def resting_unstacked(self, world) -> bool:
+        """Whether the prism rests on the cube, pinched between the opposed fingers, without being stacked."""
+        contacts = world.contacts
+        return bool(contacts[world_module.CONTACT_PRISM_CUBE] and contacts[world_module.CONTACT_PRISM_THUMB]
+                    and contacts[world_module.CONTACT_PRISM_FINGER_3] and not self.succeeded(world, {}))
+
+    def can_start(self, world):
+        return self.resting_unstacked(world) and super().can_start(world)
+
+
+class StackEndingForRestack(stack_module.StackConcept):
+    """Stack that also ends, failed (`stalled`), once the prism has rested on the cube for Restack's
+    `stall_steps` steps in a row unstacked, where Restack may start, so that the root can choose it."""
+
+    def __init__(self, config: stack_module.StackConfig = stack_module.StackConfig(),
+                 restack: RestackConcept = RestackConcept()):
+        super().__init__(config)
+        self._restack = restack
+
+    def begin(self, world):
+        context = dict(super().begin(world))
+        context['resting_steps'] = 0
+        return context
+
+    def failure(self, world, context):
+        """Stack's failures, then the stall: asked once a step, it counts the steps resting on the cube."""
+        failure = super().failure(world, context)
+        if failure is not None or 'resting_steps' not in context:
+            return failure
+        resting = world.contacts[world_module.CONTACT_PRISM_CUBE] > 0
+        context['resting_steps'] = context['resting_steps'] + 1 if resting else 0
+        if context['resting_steps'] >= self._restack.config.stall_steps and self._restack.can_start(world):
+            return concept.Outcome.STALLED
+        return None
+
+    def measure(self, outcome, world, context):
+        if outcome is concept.Outcome.STALLED:
+            return (concept.Measurement('steps resting on the cube unstacked', float(context['resting_steps']),
+                                        '>=', self._restack.config.stall_steps),)
+        return super().measure(outcome, world, context)

@@ -1,4 +1,4 @@
-"""Classical controllers: IK-based Staging-1 and Staging-2, and scripted Orient, Lift and Stack.
+"""Classical controllers: IK-based Staging-1, Staging-2 and Restack, and scripted Orient, Lift and Stack.
 
 Each controller solves IK once per stage (`cnrl_suite.kinematics`) and servos the joints there. The
 scripted Orient, Lift and Stack use the very definitions their learned versions are trained with
@@ -17,6 +17,7 @@ from tasks import stack as stack_module
 from tasks.shared import constants
 
 _ARM = kinematics.ARM
+_INTO_CONTACT = np.array([0., 0., 0.003])  # Where a prism is set down: its bottom just into the cube's top.
 
 # Each controller returns its concept's action (Table 2) from the world state.
 
@@ -25,7 +26,7 @@ class _Waypoints:
     with `joint_tolerance`, every arm joint within that many radians of its IK angle: turned, too)."""
 
     def __init__(self, tolerance=0.01, joint_tolerance=None):
-        self._tolerance = tolerance
+        self.tolerance = tolerance
         self._joint_tolerance = joint_tolerance
         self._targets = []  # (pinch point, joint angles)
 
@@ -41,7 +42,7 @@ class _Waypoints:
 
     def _arrived(self, world, target):
         point, joints = target
-        if not staging.reached(world, point, self._tolerance):
+        if not staging.reached(world, point, self.tolerance):
             return False
         return (self._joint_tolerance is None
                 or np.max(np.abs(kinematics.wrap(joints[_ARM] - world.joint_pos[_ARM])))
@@ -170,12 +171,49 @@ class ScriptedStack:
 
     def reset(self, world):
         offset = world.pinch_pos - world.prism_bottom_pos
-        goal = world.cube_top_pos + np.array([0., 0., -0.003])  # Just into contact.
+        goal = world.cube_top_pos - _INTO_CONTACT
         yaw = kinematics.nearest_yaw(kinematics.body_yaw(world.cube_quat), kinematics.pinch_yaw(world),
                                      math.pi / 2)
         self._path.plan(world, [goal + offset + np.array([0., 0., 0.02]), goal + offset], yaw)
 
     def __call__(self, world):
+        return self._path(world)
+
+
+class RestackController:
+    """Lifts the prism `rise` straight up, carries it over the cube's top and lowers it on, the finger line
+    turned to the cube's nearest face; each waypoint is aimed with the prism's offset in the hand when it
+    becomes the target (lifted off the cube, the prism swings back in the grip). Set down unstacked, it
+    lowers it again from `rise` over the cube. `config` is a `recovery.RestackConfig`."""
+
+    def __init__(self, config):
+        self._config = config
+        self._stack = stack_module.StackConcept()
+        self._path = _Waypoints(tolerance=0.008)
+        self._phase = 0  # 0: rise, 1: over the cube, 2: down on it.
+
+    def _points(self, world):
+        down = world.cube_top_pos - _INTO_CONTACT
+        return self._risen, down + np.array([0., 0., self._config.rise]), down
+
+    def _aim(self, world):
+        self._target = self._points(world)[self._phase] + world.pinch_pos - world.prism_bottom_pos
+        self._path.plan(world, [self._target], self._yaw)
+
+    def reset(self, world):
+        self._yaw = kinematics.nearest_yaw(kinematics.body_yaw(world.cube_quat), kinematics.pinch_yaw(world),
+                                           math.pi / 2)
+        self._risen = world.prism_bottom_pos + np.array([0., 0., self._config.rise])
+        self._phase = 0
+        self._aim(world)
+
+    def __call__(self, world):
+        if self._phase < 2 and staging.reached(world, self._target, self._path.tolerance):
+            self._phase += 1
+            self._aim(world)
+        elif self._phase == 2 and self._path.settled_at_end(world) and not self._stack.succeeded(world, None):
+            self._phase = 1
+            self._aim(world)
         return self._path(world)
 
 

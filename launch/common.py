@@ -156,8 +156,10 @@ def add_deployed_network_arguments(parser, concepts_default: str = 'scripted') -
     parser.add_argument('--invalid-child', choices=('mask', 'noop'), default='mask')
     add_regions_argument(parser)
     parser.add_argument('--recovery', action='store_true',
-                        help='add Release to the root: it opens the hand over a prism tipped in it or after '
-                             'a missed grasp, so that the prism may be grasped again (cnrl_suite.recovery)')
+                        help='add Release and Restack to the root: Release opens the hand over a prism tipped '
+                             'in it or after a missed grasp, so that the prism may be grasped again; Restack '
+                             'lifts a prism Stack left on the cube off its centre and sets it down again '
+                             '(cnrl_suite.recovery)')
     add_grip_argument(parser)
     add_checkpoint_arguments(parser)
 

@@ -74,8 +74,8 @@ def _parser() -> argparse.ArgumentParser:
                              'a deployed network does')
     common.add_regions_argument(parser)
     parser.add_argument('--recovery', action='store_true',
-                        help='add Release to the root (cnrl_suite.recovery): the trained root has one '
-                             'more action')
+                        help='add Release and Restack to the root (cnrl_suite.recovery): the trained root '
+                             'has two more actions')
     parser.add_argument('--stop-at-target', action='store_true',
                         help='stop at the first evaluation that reaches 95%% success')
     parser.add_argument('--selector', default=library.ROOT,

@@ -72,8 +72,8 @@ class SelectorTrainingConfig:
     grasp_checkpoint: Optional[str] = None
     # Where the learned concepts' weights are (None: the shipped ones, `learned.WEIGHTS_DIR`).
     weights_dir: Optional[str] = None
-    # Release as the root's last child (`library.build(..., recovery=True)`): a root trained so has one
-    # more action. Our addition, not the paper's.
+    # Release and Restack as the root's last children (`library.build(..., recovery=True)`): a root
+    # trained so has two more actions. Our addition, not the paper's.
     recovery: bool = False
 
     FIELD_BOUNDS = dict(

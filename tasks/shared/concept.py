@@ -36,6 +36,7 @@ class Outcome(str, enum.Enum):
     HAND_TOO_LOW = 'hand_too_low'  # Lift, optionally: the open hand pushed down below the prism.
     PRISM_TOO_FAR_FROM_CUBE = 'prism_too_far_from_cube'  # Stack.
     PRISM_TOUCHED_TABLE = 'prism_touched_table'  # Stack: the prism touched the ground.
+    STALLED = 'stalled'  # Stack in a network with Restack: the prism set down on the cube and left there.
     PRISM_OFF_TABLE = 'prism_off_table'  # Grasp-and-Stack: the prism left the workspace.
     # Concept networks: a selector with no child valid here, and a child chosen outside its region
     # (the paper's no-op variant).

@@ -1,4 +1,4 @@
-"""The network's grip: Staging-2 and Stack hold the lifted prism as Stack's task does, or at the fingers'
+"""The network's grip: Staging-2, Stack and Restack hold the lifted prism as Stack's task does, or at the fingers'
 torque cap, their policies unchanged."""
 
 import numpy as np
@@ -36,7 +36,8 @@ def test_a_finger_command_beyond_the_actuators_is_refused():
                                            ('moderate', stack.StackConfig().finger_close_command)])
 @pytest.mark.parametrize('name', library.NETWORKS)
 def test_the_holding_concepts_close_the_fingers_as_the_grip_says(name, grip, command):
-    network = library.build(name, 'scripted', grip=grip)
+    network = library.build(name, 'scripted', grip=grip, recovery=True)  # Restack holds it too.
+    assert library.HOLDING_CONCEPTS == ('staging_2', 'stack', 'restack')
     for concept in library.HOLDING_CONCEPTS:
         velocities = network[concept].action_transform(np.zeros(6))
         np.testing.assert_array_equal(velocities[6:], [command] * 3, err_msg=concept)

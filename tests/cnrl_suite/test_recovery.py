@@ -127,17 +127,19 @@ def test_a_failed_release_leaves_the_blame_with_the_concept_that_lost_the_prism(
 
 
 @pytest.mark.parametrize('network_name', library.NETWORKS)
-def test_recovery_adds_release_last_and_the_rule_chooses_it_wherever_it_may_start(network_name):
+def test_recovery_adds_release_and_restack_last_and_the_rule_chooses_release_wherever_it_may_start(network_name):
     network = library.build(network_name, 'scripted', recovery=True)
     root = network[library.ROOT]
-    assert root.children == library.root_children(network_name) + ('release',)
-    assert library.root_children(network_name) == root.children[:-1]
-    only_release = np.array([0.0] * (root.num_children - 1) + [1.0])
-    assert root.policy.select(None, only_release, world=_world(tilt=25.0))[0] == root.num_children - 1
+    assert root.children == library.root_children(network_name) + ('release', 'restack')
+    assert library.root_children(network_name) == root.children[:-2]
+    release = root.children.index('release')
+    only_release = np.zeros(root.num_children)
+    only_release[release] = 1.0
+    assert root.policy.select(None, only_release, world=_world(tilt=25.0))[0] == release
     without = library.build(network_name, 'scripted')[library.ROOT]
     legal = np.array([1.0] + [0.0] * (root.num_children - 1))
     upright = _world(tilt=0.0, hand_offset=(0.0, 0.0, 0.2))
-    assert root.policy.select(None, legal, world=upright)[0] == without.policy.select(None, legal[:-1],
+    assert root.policy.select(None, legal, world=upright)[0] == without.policy.select(None, legal[:-2],
                                                                                       world=upright)[0] == 0
 
 
@@ -196,8 +198,8 @@ def _close_the_hand_beside_the_prism(env):
 
 @pytest.mark.parametrize('seed', [0, 1])
 @pytest.mark.parametrize('lose_the_grasp, grasp_ends, legal_then', [
-    (_tip_the_prism_in_the_hand, 'prism_tipped', [0.0, 0.0, 0.0, 0.0, 1.0]),  # Without Release: none.
-    (_close_the_hand_beside_the_prism, 'grasp_missed', [1.0, 0.0, 0.0, 0.0, 1.0]),  # Staging-1, not Grasp.
+    (_tip_the_prism_in_the_hand, 'prism_tipped', [0.0, 0.0, 0.0, 0.0, 1.0, 0.0]),  # Without Release: none.
+    (_close_the_hand_beside_the_prism, 'grasp_missed', [1.0, 0.0, 0.0, 0.0, 1.0, 0.0]),  # Staging-1, not Grasp.
 ])
 def test_a_grasp_gone_wrong_is_released_and_the_prism_may_be_grasped_anew(seed, lose_the_grasp, grasp_ends,
                                                                           legal_then):
@@ -211,7 +213,8 @@ def test_a_grasp_gone_wrong_is_released_and_the_prism_may_be_grasped_anew(seed, 
         loop.world = world
         legal = loop.legal_actions(root)
         assert legal.tolist() == legal_then
-        assert root.node.policy.select(None, legal, world=world)[0] == len(legal) - 1  # The rule: Release.
+        release_index = root.node.children.index('release')
+        assert root.node.policy.select(None, legal, world=world)[0] == release_index  # The rule: Release.
         release = network['release']
         context = release.begin(world)
         for steps in range(1, release.step_limit + 1):
@@ -225,6 +228,6 @@ def test_a_grasp_gone_wrong_is_released_and_the_prism_may_be_grasped_anew(seed, 
         loop.world = world
         legal = loop.legal_actions(root)
         assert legal[library.root_children('multilevel').index('grasp')] == 1.0  # Grasp may start again.
-        assert legal[-1] == 0.0
+        assert legal[release_index] == 0.0
     finally:
         env.close()

@@ -313,7 +313,7 @@ def test_handoffs_names_a_missing_selector_checkpoint(tmp_path):
     assert 'Traceback' not in result.stderr
 
 
-def test_a_root_trained_with_release_deploys_only_in_a_network_with_it(tmp_path):
+def test_a_root_trained_with_release_and_restack_deploys_only_in_a_network_with_them(tmp_path):
     out = tmp_path / 'selector'
     _run('launch.train_selector', '--network', 'multilevel', '--concepts', 'scripted', '--seed', '0', '--out',
          str(out), '--eval-every', '2', '--eval-episodes', '1', '--no-progress', '--max-env-steps', '200',
@@ -328,8 +328,8 @@ def test_a_root_trained_with_release_deploys_only_in_a_network_with_it(tmp_path)
                                       '--selector-checkpoint', checkpoint),
                              cwd=_REPO, capture_output=True, text=True, timeout=600)
     assert without.returncode == 2
-    assert 'a root trained with Release (train_selector --recovery) runs only in a network with it: add ' \
-           '--recovery' in without.stderr
+    assert 'a root trained with Release and Restack (train_selector --recovery) runs only in a network with ' \
+           'them: add --recovery' in without.stderr
 
 
 def test_bench_selector_reports_training_against_random_choices(tmp_path):

@@ -28,10 +28,9 @@ def move_prism(env, pos, quat=(1., 0., 0., 0.)):
     env.physics.forward()
 
 
-def move_cube(env, pos):
+def move_cube(env, pos, quat=(1., 0., 0., 0.)):
     indices = env.task.world.indices
-    initializers.set_free_body(env.physics, indices['cube_qpos'], indices['cube_qvel'], pos,
-                               (1., 0., 0., 0.))
+    initializers.set_free_body(env.physics, indices['cube_qpos'], indices['cube_qvel'], pos, quat)
     env.physics.forward()
 
 
