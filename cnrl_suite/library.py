@@ -181,11 +181,13 @@ def restack_concept() -> concepts.ControlConcept:
 
 
 def recovery_concepts(control: list) -> list:
-    """Release and Restack, with the Stack in `control` replaced by one that ends where it stalls
-    (`recovery.StackEndingForRestack`), its policy and regions as they were."""
+    """Release and Restack, with a learned Stack in `control` replaced by one that ends where it stalls
+    (`recovery.StackEndingForRestack`), its policy and regions as they were. The scripted Stack, which
+    sets the prism down slowly, is left as it is: ended so, a third of its runs stalled and the scripted
+    network lost 14 episodes in 1,000 (docs/experiments.md, "Version 0.22")."""
     restack = restack_concept()
     for node in control:
-        if node.name == stack.StackConcept.name:
+        if node.name == stack.StackConcept.name and node.kind == 'learned':
             region = node.validity
             node.definition = recovery_module.StackEndingForRestack(node.definition.config, restack.definition)
             node.validity = validity.ValidityRegion(node.definition, start_changes=region.start_changes,

@@ -18,8 +18,8 @@ can choose it.
 
 Stack sometimes sets the prism down on the cube about a centimetre off the top's centre, or turned past
 its 10 degrees, and neither slides nor turns it the rest of the way: it runs out its steps, and too few
-of the episode's are left to carry the prism back and stack again. With Restack in the network, Stack
-ends (`stalled`) once the prism has rested on the cube unstacked for a few steps
+of the episode's are left to carry the prism back and stack again. With Restack in the network, a
+learned Stack ends (`stalled`) once the prism has rested on the cube unstacked for a few steps
 (`StackEndingForRestack`), and Restack, a classical concept, lifts the prism 2 cm, centres it over the
 cube with the finger line at the cube's nearest face and sets it down again
 (`scripted.RestackController`).

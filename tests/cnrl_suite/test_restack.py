@@ -85,9 +85,9 @@ def test_restack_s_config_is_checked():
 
 
 @pytest.mark.parametrize('network_name', library.NETWORKS)
-def test_recovery_ends_stack_where_it_stalls_its_policy_and_regions_as_they_were(network_name):
-    plain = library.build(network_name, 'scripted')['stack']
-    node = library.build(network_name, 'scripted', recovery=True)['stack']
+def test_recovery_ends_the_learned_stack_where_it_stalls_its_policy_and_regions_as_they_were(network_name):
+    plain = library.build(network_name, 'learned')['stack']
+    node = library.build(network_name, 'learned', recovery=True)['stack']
     assert type(plain.definition) is stack.StackConcept
     assert isinstance(node.definition, recovery.StackEndingForRestack)
     assert node.definition.config == plain.definition.config
@@ -96,6 +96,8 @@ def test_recovery_ends_stack_where_it_stalls_its_policy_and_regions_as_they_were
     # The region's terminals are the stalling Stack's: they end its activations.
     context = node.begin(_world(lifted=0.03))
     assert [node.validity.exit_reason(_world(), context) for _ in range(6)][-1].value == 'stalled'
+    # The scripted Stack sets the prism down slowly and keeps its own ending.
+    assert type(library.build(network_name, 'scripted', recovery=True)['stack'].definition) is stack.StackConcept
 
 
 def test_the_rule_chooses_release_then_restack_wherever_they_may_start():
@@ -142,13 +144,16 @@ def test_a_prism_set_down_off_the_cube_s_centre_is_stacked_again(seed):
         for name in ('staging_1', 'orient', 'lift', 'staging_2'):
             outcome, world = _run(env, world, network[name])
             assert outcome.value == 'success', name
-        # The scripted Stack plans for the cube where it is; moved 1.5 cm, the prism comes down off it.
+        # The scripted Stack plans for the cube where it is; moved 1.5 cm, the prism comes down off it. A
+        # learned Stack in the network ends as `stalling` does.
         node = network['stack']
-        context = node.begin(world)
+        stalling = recovery.StackEndingForRestack(node.definition.config, network['restack'].definition)
+        node.begin(world)
+        context = stalling.begin(world)
         helpers.move_cube(env, world.cube_pos + [0.015, 0.0, 0.0], world.cube_quat)
         for steps in range(1, node.step_limit + 1):
             world = world_module.world_state_from_observation(env.step(node.act(world, context)).observation)
-            outcome = node.definition.outcome(world, context, steps)
+            outcome = stalling.outcome(world, context, steps)
             if outcome is not None:
                 break
         assert outcome.value == 'stalled'
