@@ -188,8 +188,7 @@ class RestackConfig:
 
     FIELD_BOUNDS = dict(
         step_limit=configs.COUNT, stall_steps=configs.COUNT, rise=configs.POSITIVE,
-        hand_distance_max=configs.POSITIVE,
-        finger_close_command=configs.between(-constants.FINGER_VELOCITY_LIMIT, constants.FINGER_VELOCITY_LIMIT))
+        hand_distance_max=configs.POSITIVE, finger_close_command=configs.FINGER_COMMAND)
 
     def __post_init__(self):
         configs.check_fields(self)
@@ -233,14 +232,12 @@ class RestackConcept(concept.ConceptDefinition):
     def measure(self, outcome, world, context):
         return self._carry.measure(outcome, world, context)
 
-    def resting_unstacked(self, world) -> bool:
-        """Whether the prism rests on the cube, pinched between the opposed fingers, without being stacked."""
+    def can_start(self, world):
+        """Where the prism rests on the cube pinched between the opposed fingers, in the region and not
+        stacked (`ConceptDefinition.can_start`)."""
         contacts = world.contacts
         return bool(contacts[world_module.CONTACT_PRISM_CUBE] and contacts[world_module.CONTACT_PRISM_THUMB]
-                    and contacts[world_module.CONTACT_PRISM_FINGER_3] and not self.succeeded(world, {}))
-
-    def can_start(self, world):
-        return self.resting_unstacked(world) and super().can_start(world)
+                    and contacts[world_module.CONTACT_PRISM_FINGER_3]) and super().can_start(world)
 
 
 class StackEndingForRestack(stack_module.StackConcept):

@@ -33,8 +33,7 @@ class StagingConfig:
 
     FIELD_BOUNDS = dict(
         step_limit=configs.COUNT, tolerance=configs.POSITIVE, tip_limit=configs.DEGREES,
-        hand_distance_max=configs.POSITIVE,
-        finger_close_command=configs.between(-constants.FINGER_VELOCITY_LIMIT, constants.FINGER_VELOCITY_LIMIT))
+        hand_distance_max=configs.POSITIVE, finger_close_command=configs.FINGER_COMMAND)
 
     def __post_init__(self):
         configs.check_fields(self)

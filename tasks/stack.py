@@ -81,7 +81,7 @@ class StackConfig:
         grasp_axes=configs.one_of('x', 'y', 'z'), distance_tolerance=configs.POSITIVE,
         angle_tolerance=configs.DEGREES, d_max=configs.POSITIVE, misaligned_height=configs.POSITIVE,
         misaligned_offset=configs.NON_NEGATIVE, misaligned_angle=configs.DEGREES,
-        finger_close_command=configs.between(-constants.FINGER_VELOCITY_LIMIT, constants.FINGER_VELOCITY_LIMIT),
+        finger_close_command=configs.FINGER_COMMAND,
         start_height=configs.POSITIVE, start_range=configs.NON_NEGATIVE,
         start_yaw_range=configs.between(0.0, np.pi), start_tilt=configs.between(0.0, np.pi / 2),
         start_joint_speed=configs.NON_NEGATIVE, num_grasps=configs.COUNT, grasp_heights=configs.between(-0.03, 0.03),

@@ -22,6 +22,8 @@ from typing import Any, Mapping, NamedTuple, Optional, Tuple
 
 import numpy as np
 
+from tasks.shared import constants
+
 
 class Bound(NamedTuple):
     """The values a numeric field (or each element of a tuple field) may take, or a field's choices."""
@@ -57,6 +59,8 @@ UNIT_INTERVAL = Bound(0.0, 1.0)
 ANY_FINITE = Bound()
 COUNT = Bound(1)  # A positive int: a budget, a size, a number of episodes.
 DEGREES = Bound(0.0, 180.0, low_open=True)  # An angle limit or tolerance in degrees.
+# A finger velocity command the actuators can take, rad/s.
+FINGER_COMMAND = Bound(-constants.FINGER_VELOCITY_LIMIT, constants.FINGER_VELOCITY_LIMIT)
 
 
 def at_least(low: float) -> Bound:
