@@ -7,6 +7,7 @@ from dm_env import specs
 import numpy as np
 
 from cnrl_suite import concepts
+from cnrl_suite import finger_tuck
 from cnrl_suite import network as network_module
 from cnrl_suite import recovery as recovery_module
 from cnrl_suite import scripted
@@ -59,6 +60,10 @@ DEPLOYMENT_START_CHANGES = {'stack': {'d_max': STACK_START_DISTANCE}}
 # "Version 0.17").
 GRIPS = ('moderate', 'firm')
 HOLDING_CONCEPTS = ('staging_2', 'stack', RESTACK)  # The concepts whose fingers the firm grip sets.
+# Where finger 2 is while the open hand comes down to the prism (`cnrl_suite.finger_tuck`): 'open' as every
+# concept was trained, or 'tucked' in where the cube stands near the prism.
+FINGER_2_POSITIONS = ('open', 'tucked')
+TUCKING_CONCEPTS = ('staging_1', 'orient', 'lift')  # The concepts that tuck finger 2 in, when told.
 
 
 def staging_concepts():
@@ -116,6 +121,17 @@ def hold_with(nodes, grip: str):
                 node.action_transform = transforms.concept_action_with_grip(
                     node.definition, constants.FINGER_FULL_GRIP_COMMAND)
     return nodes
+
+
+def with_finger_2(nodes, finger_2: str):
+    """`nodes` with the concepts that bring the open hand to the prism tucking finger 2 in where the cube
+    is near, if `finger_2` (`FINGER_2_POSITIONS`) is 'tucked'."""
+    if finger_2 not in FINGER_2_POSITIONS:
+        raise ValueError(f'unknown finger 2 position {finger_2!r}; valid positions are '
+                         f'{", ".join(FINGER_2_POSITIONS)}')
+    if finger_2 == 'open':
+        return nodes
+    return [finger_tuck.FingerTuckingConcept(node) if node.name in TUCKING_CONCEPTS else node for node in nodes]
 
 
 def _first_legal(preferences, children, legal):
@@ -217,14 +233,16 @@ def _invalid_child(invalid_child, selector: str) -> str:
 
 def multilevel(concept_source: str = 'scripted', root_policy=None, grasp_policy=None,
                invalid_child='mask', regions='deployment', weights_dir: Optional[str] = None,
-               recovery: bool = False, grip: str = 'moderate') -> network_module.ConceptNetwork:
+               recovery: bool = False, grip: str = 'moderate',
+               finger_2: str = 'open') -> network_module.ConceptNetwork:
     """The paper's two-level network. Policies default to the fixed rules; `invalid_child` is 'mask'
     or 'noop' for both selectors, or {selector name: mode} (those left out mask); `regions` is
     'deployment' or 'training' (`REGIONS`); learned concepts come from `weights_dir` (default the
     shipped ones); `recovery` adds Release and Restack as the root's last children, which the rule
     chooses wherever they may start, ends Grasp where Release may start after a missed grasp and Stack
     where it stalls (`cnrl_suite.recovery`); `grip` is how Staging-2, Stack and Restack hold the prism
-    (`GRIPS`)."""
+    (`GRIPS`); `finger_2` where finger 2 is while Staging-1, Orient and Lift bring the hand to the prism
+    (`FINGER_2_POSITIONS`)."""
     children = root_children('multilevel', recovery)
     grasp_policy = grasp_policy or rule_selector(
         GRASP_CHILDREN, lambda world, legal: _first_legal(_grasp_order(world), GRASP_CHILDREN, legal))
@@ -245,14 +263,15 @@ def multilevel(concept_source: str = 'scripted', root_policy=None, grasp_policy=
         *recovery_nodes,
         *control,
     ]
-    return network_module.ConceptNetwork(ROOT, hold_with(nodes, grip))
+    return network_module.ConceptNetwork(ROOT, with_finger_2(hold_with(nodes, grip), finger_2))
 
 
 def flat(concept_source: str = 'scripted', root_policy=None, invalid_child='mask',
          regions='deployment', weights_dir: Optional[str] = None,
-         recovery: bool = False, grip: str = 'moderate') -> network_module.ConceptNetwork:
+         recovery: bool = False, grip: str = 'moderate',
+         finger_2: str = 'open') -> network_module.ConceptNetwork:
     """The paper's single-level network: one selector over all five control concepts (and Release
-    and Restack with `recovery`, and the holding concepts' `grip`, as in `multilevel`)."""
+    and Restack with `recovery`, the holding concepts' `grip` and `finger_2`, as in `multilevel`)."""
     children = root_children('flat', recovery)
     root_policy = root_policy or rule_selector(children, _root_rule(children, _grasp_order, recovery))
     control = control_concepts(concept_source, regions, weights_dir)
@@ -264,7 +283,7 @@ def flat(concept_source: str = 'scripted', root_policy=None, invalid_child='mask
         *(recovery_concepts(control) if recovery else []),
         *control,
     ]
-    return network_module.ConceptNetwork(ROOT, hold_with(nodes, grip))
+    return network_module.ConceptNetwork(ROOT, with_finger_2(hold_with(nodes, grip), finger_2))
 
 
 def selector_state() -> transforms.Transformation:

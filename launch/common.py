@@ -15,6 +15,7 @@ import tempfile
 from agents import checkpointing
 from agents import ray_runtime
 from cnrl_suite import evaluation
+from cnrl_suite import finger_tuck
 from cnrl_suite import learned
 from cnrl_suite import library
 from cnrl_suite.training import runs
@@ -138,6 +139,15 @@ def add_grip_argument(parser) -> None:
                              "with (default), or 'firm', at the fingers' torque cap")
 
 
+def add_finger_2_argument(parser) -> None:
+    parser.add_argument('--finger-2', choices=library.FINGER_2_POSITIONS, default='open',
+                        help="where finger 2, which no concept commands, is while Staging-1, Orient and Lift "
+                             "bring the hand to the prism: 'open', as they were trained (default), or "
+                             "'tucked' half way in where the cube stands within "
+                             f"{finger_tuck.TuckConfig().cube_distance * 100:.0f} cm of the prism, so that it "
+                             "does not land on the cube (cnrl_suite.finger_tuck)")
+
+
 def add_checkpoint_arguments(parser) -> None:
     parser.add_argument('--selector-checkpoint', default=None, type=existing_file,
                         help="a train_selector DQN checkpoint for the root (default: the root's rule)")
@@ -151,7 +161,7 @@ def checkpoints_from_arguments(args) -> dict:
 
 def add_deployed_network_arguments(parser, concepts_default: str = 'scripted') -> None:
     """The network a launcher runs: `--network`, `--concepts`, `--invalid-child`, `--regions`, `--recovery`,
-    `--grip` and the selectors' checkpoints (`network_from_arguments` builds it)."""
+    `--grip`, `--finger-2` and the selectors' checkpoints (`network_from_arguments` builds it)."""
     add_network_arguments(parser, concepts_default)
     parser.add_argument('--invalid-child', choices=('mask', 'noop'), default='mask')
     add_regions_argument(parser)
@@ -161,6 +171,7 @@ def add_deployed_network_arguments(parser, concepts_default: str = 'scripted') -
                              'lifts a prism Stack left on the cube off its centre and sets it down again '
                              '(cnrl_suite.recovery)')
     add_grip_argument(parser)
+    add_finger_2_argument(parser)
     add_checkpoint_arguments(parser)
 
 
@@ -173,7 +184,7 @@ def network_from_arguments(parser, args):
     except (ValueError, checkpointing.CheckpointError) as e:
         parser.error(str(e))
     return library.build(args.network, args.concepts, invalid_child=args.invalid_child, regions=args.regions,
-                         recovery=args.recovery, grip=args.grip, **policies)
+                         recovery=args.recovery, grip=args.grip, finger_2=args.finger_2, **policies)
 
 
 def policy_summary(args) -> dict:

@@ -33,10 +33,10 @@ def _run(*args, env=None):
 def test_evaluate_writes_the_summary(tmp_path):
     out = tmp_path / 'eval.json'
     result = _run('launch.evaluate', '--network', 'flat', '--concepts', 'scripted', '--episodes', '3',
-                  '--seed', '0', '--grip', 'firm', '--json', str(out), '--no-progress')
+                  '--seed', '0', '--grip', 'firm', '--finger-2', 'tucked', '--json', str(out), '--no-progress')
     assert 'succeeded' in result.stdout
     summary = json.loads(out.read_text())
-    assert summary['grip'] == 'firm'
+    assert summary['grip'] == 'firm' and summary['finger_2'] == 'tucked'
     for key in ('episodes', 'successes', 'success_rate', 'env_steps', 'failures', 'activations'):
         assert key in summary
     assert summary['episodes'] == 3
