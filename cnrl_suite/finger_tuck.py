@@ -24,6 +24,8 @@ FINGER_2 = lift.FINGER_2  # Finger 2's index among the nine joints.
 
 @dataclasses.dataclass(frozen=True)
 class TuckConfig:
+    """How far finger 2 tucks in, and where."""
+
     # Finger 2's joint angle while tucked, rad (0.15 open, 1.35 closed). Choice: the middle of the angles
     # that measured alike, 0.6-1.0.
     angle: float = 0.8
