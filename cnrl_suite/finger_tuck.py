@@ -18,6 +18,7 @@ from cnrl_suite import concepts
 from tasks import lift
 from tasks.shared import configs
 from tasks.shared import constants
+from tasks.shared import geometry
 
 FINGER_2 = lift.FINGER_2  # Finger 2's index among the nine joints.
 
@@ -43,8 +44,7 @@ class TuckConfig:
 
 def cube_near(world, config: TuckConfig = TuckConfig()) -> bool:
     """Whether the cube stands within `config.cube_distance` of the prism, on the table."""
-    offset = world.prism_pos[:2] - world.cube_pos[:2]
-    return float(np.sqrt(offset @ offset)) < config.cube_distance
+    return geometry.distance(world.prism_pos[:2], world.cube_pos[:2]) < config.cube_distance
 
 
 def finger_2_seen_open(world):
