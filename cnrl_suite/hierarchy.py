@@ -139,6 +139,10 @@ class HierarchicalLoop:
         self.timing['environment_seconds'] += time.perf_counter() - start
         self._start_time = float(self.environment.physics.data.time)  # Resets settle for a few ms.
         self.world = world_module.world_state_from_observation(self._timestep.observation)
+        for node in self.network.nodes.values():
+            begin_episode = getattr(node, 'begin_episode', None)  # Nodes that remember across activations.
+            if begin_episode is not None:
+                begin_episode()
         root = self.network[self.network.root]
         self._stack = [Activation(root, root.begin(self.world))]
         self.trace, self.decision_log = [], []

@@ -12,6 +12,7 @@ from cnrl_suite import network as network_module
 from cnrl_suite import recovery as recovery_module
 from cnrl_suite import scripted
 from cnrl_suite import staging
+from cnrl_suite import takeover as takeover_module
 from cnrl_suite import transforms
 from cnrl_suite import validity
 from tasks import grasp as grasp_module
@@ -64,6 +65,9 @@ HOLDING_CONCEPTS = ('staging_2', 'stack', RESTACK)  # The concepts whose fingers
 # concept was trained, or 'tucked' in where the cube stands near the prism.
 FINGER_2_POSITIONS = ('open', 'tucked')
 TUCKING_CONCEPTS = ('staging_1', 'orient', 'lift')  # The concepts that tuck finger 2 in, when told.
+# What follows a learned Orient that has not succeeded in time (`cnrl_suite.takeover`): 'none', it runs on
+# to its step limit, or 'scripted', the scripted Orient takes over and the scripted Lift follows.
+TAKEOVERS = ('none', 'scripted')
 
 
 def staging_concepts():
@@ -132,6 +136,24 @@ def with_finger_2(nodes, finger_2: str):
     if finger_2 == 'open':
         return nodes
     return [finger_tuck.FingerTuckingConcept(node) if node.name in TUCKING_CONCEPTS else node for node in nodes]
+
+
+def with_takeover(nodes, takeover: str, finger_2: str):
+    """`nodes` with the learned Orient and Lift taken over by the scripted ones (given `finger_2`) where
+    `takeover` (`TAKEOVERS`) is 'scripted'."""
+    if takeover not in TAKEOVERS:
+        raise ValueError(f'unknown takeover {takeover!r}; valid takeovers are {", ".join(TAKEOVERS)}')
+    if takeover == 'none':
+        return nodes
+    by_name = {node.name: node for node in nodes}
+    if any(by_name[name].kind != 'learned' for name in GRASP_CHILDREN):
+        raise ValueError("takeover 'scripted' needs the learned Orient and Lift; this network has "
+                         + ' and '.join(f'a {by_name[name].kind} {name}' for name in GRASP_CHILDREN))
+    scripted_nodes = {n.name: n for n in with_finger_2(scripted_control_concepts(), finger_2)}
+    orient_node, lift_node = takeover_module.taken_over(by_name['orient'], scripted_nodes['orient'],
+                                                        by_name['lift'], scripted_nodes['lift'])
+    replaced = {'orient': orient_node, 'lift': lift_node}
+    return [replaced.get(node.name, node) for node in nodes]
 
 
 def _first_legal(preferences, children, legal):
@@ -234,7 +256,7 @@ def _invalid_child(invalid_child, selector: str) -> str:
 def multilevel(concept_source: str = 'scripted', root_policy=None, grasp_policy=None,
                invalid_child='mask', regions='deployment', weights_dir: Optional[str] = None,
                recovery: bool = False, grip: str = 'moderate',
-               finger_2: str = 'open') -> network_module.ConceptNetwork:
+               finger_2: str = 'open', takeover: str = 'none') -> network_module.ConceptNetwork:
     """The paper's two-level network. Policies default to the fixed rules; `invalid_child` is 'mask'
     or 'noop' for both selectors, or {selector name: mode} (those left out mask); `regions` is
     'deployment' or 'training' (`REGIONS`); learned concepts come from `weights_dir` (default the
@@ -242,7 +264,8 @@ def multilevel(concept_source: str = 'scripted', root_policy=None, grasp_policy=
     chooses wherever they may start, ends Grasp where Release may start after a missed grasp and Stack
     where it stalls (`cnrl_suite.recovery`); `grip` is how Staging-2, Stack and Restack hold the prism
     (`GRIPS`); `finger_2` where finger 2 is while Staging-1, Orient and Lift bring the hand to the prism
-    (`FINGER_2_POSITIONS`)."""
+    (`FINGER_2_POSITIONS`); `takeover` what follows a learned Orient that has not succeeded in time
+    (`TAKEOVERS`)."""
     children = root_children('multilevel', recovery)
     grasp_policy = grasp_policy or rule_selector(
         GRASP_CHILDREN, lambda world, legal: _first_legal(_grasp_order(world), GRASP_CHILDREN, legal))
@@ -263,15 +286,21 @@ def multilevel(concept_source: str = 'scripted', root_policy=None, grasp_policy=
         *recovery_nodes,
         *control,
     ]
-    return network_module.ConceptNetwork(ROOT, with_finger_2(hold_with(nodes, grip), finger_2))
+    return network_module.ConceptNetwork(ROOT, _deployed(nodes, grip, finger_2, takeover))
+
+
+def _deployed(nodes, grip, finger_2, takeover):
+    """`nodes` as deployed: the holding concepts' grip, then finger 2, then the takeover."""
+    return with_takeover(with_finger_2(hold_with(nodes, grip), finger_2), takeover, finger_2)
 
 
 def flat(concept_source: str = 'scripted', root_policy=None, invalid_child='mask',
          regions='deployment', weights_dir: Optional[str] = None,
          recovery: bool = False, grip: str = 'moderate',
-         finger_2: str = 'open') -> network_module.ConceptNetwork:
+         finger_2: str = 'open', takeover: str = 'none') -> network_module.ConceptNetwork:
     """The paper's single-level network: one selector over all five control concepts (and Release
-    and Restack with `recovery`, the holding concepts' `grip` and `finger_2`, as in `multilevel`)."""
+    and Restack with `recovery`, the holding concepts' `grip`, `finger_2` and `takeover`, as in
+    `multilevel`)."""
     children = root_children('flat', recovery)
     root_policy = root_policy or rule_selector(children, _root_rule(children, _grasp_order, recovery))
     control = control_concepts(concept_source, regions, weights_dir)
@@ -283,7 +312,7 @@ def flat(concept_source: str = 'scripted', root_policy=None, invalid_child='mask
         *(recovery_concepts(control) if recovery else []),
         *control,
     ]
-    return network_module.ConceptNetwork(ROOT, with_finger_2(hold_with(nodes, grip), finger_2))
+    return network_module.ConceptNetwork(ROOT, _deployed(nodes, grip, finger_2, takeover))
 
 
 def selector_state() -> transforms.Transformation:

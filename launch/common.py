@@ -18,6 +18,7 @@ from cnrl_suite import evaluation
 from cnrl_suite import finger_tuck
 from cnrl_suite import learned
 from cnrl_suite import library
+from cnrl_suite import takeover
 from cnrl_suite.training import runs
 from tasks.shared import configs
 
@@ -148,6 +149,14 @@ def add_finger_2_argument(parser) -> None:
                              "does not land on the cube (cnrl_suite.finger_tuck)")
 
 
+def add_takeover_argument(parser) -> None:
+    parser.add_argument('--takeover', choices=library.TAKEOVERS, default='none',
+                        help="what follows a learned Orient that has not reached its goal in "
+                             f"{takeover.TakeoverConfig().patience} steps: 'none', it runs on to its step limit "
+                             "(default), or 'scripted', the scripted Orient takes over from there and the "
+                             "scripted Lift follows it (cnrl_suite.takeover; needs --concepts learned)")
+
+
 def add_checkpoint_arguments(parser) -> None:
     parser.add_argument('--selector-checkpoint', default=None, type=existing_file,
                         help="a train_selector DQN checkpoint for the root (default: the root's rule)")
@@ -161,7 +170,8 @@ def checkpoints_from_arguments(args) -> dict:
 
 def add_deployed_network_arguments(parser, concepts_default: str = 'scripted') -> None:
     """The network a launcher runs: `--network`, `--concepts`, `--invalid-child`, `--regions`, `--recovery`,
-    `--grip`, `--finger-2` and the selectors' checkpoints (`network_from_arguments` builds it)."""
+    `--grip`, `--finger-2`, `--takeover` and the selectors' checkpoints (`network_from_arguments` builds
+    it)."""
     add_network_arguments(parser, concepts_default)
     parser.add_argument('--invalid-child', choices=('mask', 'noop'), default='mask')
     add_regions_argument(parser)
@@ -172,6 +182,7 @@ def add_deployed_network_arguments(parser, concepts_default: str = 'scripted') -
                              '(cnrl_suite.recovery)')
     add_grip_argument(parser)
     add_finger_2_argument(parser)
+    add_takeover_argument(parser)
     add_checkpoint_arguments(parser)
 
 
@@ -183,8 +194,12 @@ def network_from_arguments(parser, args):
                                                  args.concepts, args.invalid_child, recovery=args.recovery)
     except (ValueError, checkpointing.CheckpointError) as e:
         parser.error(str(e))
-    return library.build(args.network, args.concepts, invalid_child=args.invalid_child, regions=args.regions,
-                         recovery=args.recovery, grip=args.grip, finger_2=args.finger_2, **policies)
+    try:
+        return library.build(args.network, args.concepts, invalid_child=args.invalid_child, regions=args.regions,
+                             recovery=args.recovery, grip=args.grip, finger_2=args.finger_2,
+                             takeover=args.takeover, **policies)
+    except ValueError as e:  # A takeover of concepts that are not learned.
+        parser.error(str(e))
 
 
 def policy_summary(args) -> dict:

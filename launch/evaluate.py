@@ -37,7 +37,7 @@ def main(argv=None):
                                            description=f'evaluate {args.network}', workers=args.workers,
                                            backend=args.backend, ray_address=args.ray_address)
     result = dict(network=args.network, concepts=args.concepts, invalid_child=args.invalid_child,
-                  regions=args.regions, grip=args.grip, finger_2=args.finger_2,
+                  regions=args.regions, grip=args.grip, finger_2=args.finger_2, takeover=args.takeover,
                   **measured.to_dict(), **common.policy_summary(args))
     print(measured.report())
     if args.json:

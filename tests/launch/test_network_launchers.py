@@ -45,6 +45,19 @@ def test_evaluate_writes_the_summary(tmp_path):
     assert summary['activations']['staging_1'] >= 3
 
 
+def test_evaluate_takes_over_with_the_scripted_orient_and_lift_only_in_a_network_of_learned_ones(tmp_path):
+    out = tmp_path / 'eval.json'
+    _run('launch.evaluate', '--concepts', 'learned', '--episodes', '1', '--seed', '0', '--takeover', 'scripted',
+         '--json', str(out), '--no-progress')
+    summary = json.loads(out.read_text())
+    assert summary['takeover'] == 'scripted' and summary['episodes'] == 1
+    refused = subprocess.run(_command('launch.evaluate', '--concepts', 'scripted', '--takeover', 'scripted',
+                                      '--episodes', '1', '--no-progress'),
+                             cwd=_REPO, capture_output=True, text=True, timeout=600)
+    assert refused.returncode == 2
+    assert "takeover 'scripted' needs the learned Orient and Lift" in refused.stderr
+
+
 def test_record_writes_a_recording(tmp_path):
     out = tmp_path / 'episode.rrd'
     result = _run('launch.record', '--network', 'multilevel', '--concepts', 'scripted', '--seed', '2',
