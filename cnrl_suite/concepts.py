@@ -82,6 +82,14 @@ class ControlConcept:
         return f'ControlConcept({self.name!r}, {self.kind})'
 
 
+def looking_like(node: ControlConcept) -> dict:
+    """`ControlConcept` arguments that make a new concept look like `node` (its definition, policy, name,
+    transforms, region and kind): for a concept that wraps another and acts differently."""
+    return dict(definition=node.definition, policy=node.policy, name=node.name,
+                state_transform=node.state_transform, action_transform=node.action_transform,
+                validity=node.validity, kind=node.kind)
+
+
 class RuleSelector:
     """A selector policy given by a rule over the world state: for tests, baselines and scripts.
 

@@ -62,8 +62,7 @@ class FingerTuckingConcept(concepts.ControlConcept):
     def __init__(self, node: concepts.ControlConcept, config: TuckConfig = TuckConfig()):
         if FINGER_2 in node.definition.controlled_joints:
             raise ValueError(f'{node.name} commands finger 2 itself; it cannot be tucked')
-        super().__init__(node.definition, node.policy, name=node.name, state_transform=node.state_transform,
-                         action_transform=node.action_transform, validity=node.validity, kind=node.kind)
+        super().__init__(**concepts.looking_like(node))
         self.config = config
 
     def act(self, world, context) -> np.ndarray:

@@ -31,20 +31,13 @@ class TakeoverConfig:
         configs.check_fields(self)
 
 
-def _wrapping(node: concepts.ControlConcept):
-    """ControlConcept arguments that make a concept look like `node`: its definition, name, region, kind."""
-    return dict(definition=node.definition, policy=node.policy, name=node.name,
-                state_transform=node.state_transform, action_transform=node.action_transform,
-                validity=node.validity, kind=node.kind)
-
-
 class OrientTakenOver(concepts.ControlConcept):
     """The learned Orient for `patience` steps of an activation, then the scripted one from where it is."""
 
     def __init__(self, learned: concepts.ControlConcept, scripted: concepts.ControlConcept,
                  config: TakeoverConfig = TakeoverConfig()):
         _check_pair(learned, scripted)
-        super().__init__(**_wrapping(learned))
+        super().__init__(**concepts.looking_like(learned))
         self.learned, self.scripted, self.config = learned, scripted, config
         self.last_taken_over = False  # Whether this episode's latest activation was taken over.
 
@@ -72,7 +65,7 @@ class LiftAfterTakeover(concepts.ControlConcept):
     def __init__(self, learned: concepts.ControlConcept, scripted: concepts.ControlConcept,
                  orient: OrientTakenOver):
         _check_pair(learned, scripted)
-        super().__init__(**_wrapping(learned))
+        super().__init__(**concepts.looking_like(learned))
         self.learned, self.scripted, self._orient = learned, scripted, orient
 
     def begin(self, world):
