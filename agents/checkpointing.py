@@ -112,6 +112,16 @@ def check_extras_match(path: str, extra: Mapping[str, Any], expected: Mapping[st
             raise CheckpointError(path, f'{name} is {extra.get(name)!r}, this agent has {value!r}')
 
 
+def extra(path: str) -> Dict[str, Any]:
+    """The `extra` a checkpoint was saved with (its counters, sizes and run state); reads only the header.
+
+    Raises:
+      CheckpointError: the file is missing or not a checkpoint.
+    """
+    header, _ = _read(path, header_only=True)
+    return header.get('extra', {})
+
+
 def run_state(path: str) -> Optional[Dict[str, Any]]:
     """The training run's state saved in checkpoint `path` with the agent (`save(..., extra=
     {'run_state': ...})`), or None where it holds none; reads only the header.
@@ -119,8 +129,7 @@ def run_state(path: str) -> Optional[Dict[str, Any]]:
     Raises:
       CheckpointError: the file is missing or not a checkpoint.
     """
-    header, _ = _read(path, header_only=True)
-    return header.get('extra', {}).get('run_state') or None
+    return extra(path).get('run_state') or None
 
 
 def _read(path: str, header_only: bool = False):

@@ -74,9 +74,7 @@ def subtask_actor(task: str, policy: str, environment, seed: int):
         return RandomActor(environment.action_spec(), seed)
     if policy == 'scripted':
         return ScriptedActor(environment, scripted.CONTROLLERS[task]())
-    agent = learned.load_trpo_agent(f'{learned.WEIGHTS_DIR}/{task}.npz', task, learned_overrides(task))
-    agent.close()  # Acting needs only the weights.
-    return agent.actor(deterministic=True)
+    return learned.load_trpo_actor(f'{learned.WEIGHTS_DIR}/{task}.npz', task, learned_overrides(task))
 
 
 def _subtask(task: str, policy: str, episodes: int, seed: int) -> evaluation.ConceptEvaluation:

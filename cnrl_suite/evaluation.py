@@ -15,6 +15,7 @@ from typing import Any, Dict, List, Optional
 
 import numpy as np
 
+from agents import checkpointing
 from agents import ray_runtime
 from agents.trpo import workers as workers_lib
 from cnrl_suite import hierarchy
@@ -299,10 +300,7 @@ def evaluate_concept_checkpoint(concept: str, checkpoint: str, episodes: int, se
       agents.checkpointing.CheckpointError: `checkpoint` is missing, corrupt or for another task.
     """
     overrides = dict(overrides or {})
-    agent = learned.load_trpo_agent(checkpoint, concept, overrides)
-    try:
-        result = evaluate_concept(agent.actor(deterministic=True), concept, episodes, seed, overrides)
-    finally:
-        agent.close()
-    return dataclasses.replace(result, checkpoint=checkpoint, trained_steps=agent.num_steps,
-                               overrides=overrides)
+    actor = learned.load_trpo_actor(checkpoint, concept, overrides)
+    result = evaluate_concept(actor, concept, episodes, seed, overrides)
+    return dataclasses.replace(result, checkpoint=checkpoint,
+                               trained_steps=int(checkpointing.extra(checkpoint)['num_steps']), overrides=overrides)

@@ -5,7 +5,6 @@ against about 5 us in numpy for these small MLPs, and acting happens every step)
 """
 
 import dataclasses
-import functools
 import hashlib
 import json
 import os
@@ -17,6 +16,8 @@ import numpy as np
 from agents import checkpointing
 from agents.dqn import actor as dqn_actor
 from agents.dqn import agent as dqn_agent
+from agents import core
+from agents.trpo import actor as trpo_actor
 from agents.trpo import agent as trpo_agent
 from cnrl_suite import concepts
 from cnrl_suite import hierarchy
@@ -104,11 +105,15 @@ def _check_recovery(path: str, recovery: bool) -> None:
                   f'{"add" if trained else "drop"} --recovery (recovery=True in library.build)')
 
 
-def load_trpo_agent(path: str, concept: str, overrides=None):
-    """The TRPO agent of checkpoint `path`, trained in task `concept` with config `overrides`; no
-    rollout workers (close it when done)."""
-    return trpo_agent.TRPO.from_checkpoint(
-        path, functools.partial(tasks.load, concept, **(overrides or {})), num_workers=0)
+def load_trpo_actor(path: str, concept: str, overrides=None) -> trpo_actor.TRPOActor:
+    """The deterministic actor of TRPO checkpoint `path`, trained in task `concept` with config
+    `overrides` (the task, built once, gives the specs the checkpoint must match)."""
+    environment = tasks.load(concept, **(overrides or {}))
+    try:
+        environment_spec = core.make_environment_spec(environment)
+    finally:
+        environment.close()
+    return trpo_agent.actor_from_checkpoint(path, environment_spec, deterministic=True)
 
 
 # Policies loaded in this process: (file, its mtime and size, concept, task config) -> TRPOConceptPolicy.
@@ -119,8 +124,8 @@ def load_trpo_policy(path: str, definition) -> TRPOConceptPolicy:
     """The deterministic policy of a TRPO checkpoint trained in `definition`'s task.
 
     Loaded once per process for each checkpoint file and task config, and again when the file changes:
-    loading builds a TRPO agent, and with it the task twice (its specs and its worker), about 0.2 s,
-    and every network built over the concept asks for it. The policy is memoryless, so networks share it.
+    loading builds the task for its specs, and every network built over the concept asks for it. The
+    policy is memoryless, so networks share it.
     """
     if not os.path.exists(path):
         return _load_trpo_policy(path, definition)  # Raises the checkpoint's own error.
@@ -134,11 +139,7 @@ def load_trpo_policy(path: str, definition) -> TRPOConceptPolicy:
 
 def _load_trpo_policy(path: str, definition) -> TRPOConceptPolicy:
     # The task only supplies specs here; built with the definition's config, as state options change them.
-    agent = load_trpo_agent(path, definition.name, dataclasses.asdict(definition.config))
-    try:
-        actor = agent.actor(deterministic=True)
-    finally:
-        agent.close()
+    actor = load_trpo_actor(path, definition.name, dataclasses.asdict(definition.config))
     size = sum(definition.feature_sizes().values())
     return TRPOConceptPolicy(actor, size, definition.action_spec())
 

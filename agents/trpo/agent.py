@@ -332,3 +332,36 @@ class TRPO(core.VariableSource, core.Saveable):
 
     def __exit__(self, *exc):
         self.close()
+
+
+def actor_from_checkpoint(path: str, environment_spec: core.EnvironmentSpec, deterministic: bool = True,
+                          seed: int = 0) -> trpo_actor.TRPOActor:
+    """The actor of a TRPO checkpoint, from its policy parameters and normalizer alone.
+
+    Acting needs neither the learner nor workers: building a `TRPO` to restore one initialises and compiles
+    the learner (about 2.5 s a policy on CPU), which every process that only acts would pay.
+
+    Raises:
+      agents.checkpointing.CheckpointError: the file is missing, corrupt, not a TRPO checkpoint, or for
+        observations or actions of other sizes than `environment_spec`'s.
+    """
+    checkpoint = checkpointing.load(path, agent=AGENT_KIND, config_cls=trpo_config.TRPOConfig)
+    config = checkpointing.config_from_dict(trpo_config.TRPOConfig, checkpoint.config)
+    observation_size = observations_lib.observation_size(environment_spec.observations)
+    action_size = int(np.prod(environment_spec.actions.shape))
+    checkpointing.check_extras_match(
+        path, checkpoint.extra, {'observation_size': observation_size, 'action_size': action_size})
+    networks = trpo_networks.make_networks(observation_size, action_size, config.hidden_sizes)
+    shapes = jax.eval_shape(networks.policy.init, jax.random.PRNGKey(0),
+                            jax.ShapeDtypeStruct((1, observation_size), np.float32))
+    template = jax.tree.map(lambda shape: np.zeros(shape.shape, shape.dtype), shapes)
+    policy_params = checkpointing.unflatten_like(path, 'state.policy_params', template, checkpoint.arrays)
+    normalizer = None
+    if config.normalize_observations:
+        statistics = running_stats.RunningMeanStd(observation_size)
+        statistics.set_state(
+            checkpointing.unflatten_like(path, 'normalizer', statistics.state(), checkpoint.arrays))
+        normalizer = statistics.params()
+    return trpo_actor.TRPOActor(policy_params, normalizer, environment_spec.observations,
+                                environment_spec.actions, seed=seed, deterministic=deterministic,
+                                scale_actions=config.scale_actions)

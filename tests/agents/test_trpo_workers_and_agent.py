@@ -174,6 +174,27 @@ def _inputs(agent, batch):
                                   batch.discounts, batch.ends.astype(np.float32))
 
 
+def test_actor_from_checkpoint_acts_as_the_restored_agents_actor(tmp_path):
+    path = str(tmp_path / 'trpo.npz')
+    agent = _agent(seed=2)
+    agent.update()
+    agent.save(path)
+    loaded = trpo_agent.actor_from_checkpoint(path, agent.environment_spec)
+    original = agent.actor(deterministic=True)
+    observations = np.random.default_rng(0).normal(size=(20, 2)).astype(np.float32) * 3
+    np.testing.assert_array_equal(loaded.means(observations), original.means(observations))
+    for observation in observations[:3]:
+        np.testing.assert_array_equal(loaded.select_action(observation), original.select_action(observation))
+    noisy = trpo_agent.actor_from_checkpoint(path, agent.environment_spec, deterministic=False, seed=4)
+    assert not np.array_equal(noisy.sample(observations[0]), loaded.sample(observations[0]))
+    wider = agent.environment_spec._replace(
+        actions=agent.environment_spec.actions.replace(shape=(2,), minimum=[-1, -1], maximum=[1, 1]))
+    with pytest.raises(checkpointing.CheckpointError, match='action_size is 1, this agent has 2'):
+        trpo_agent.actor_from_checkpoint(path, wider)
+    with pytest.raises(checkpointing.CheckpointError, match='missing.npz'):
+        trpo_agent.actor_from_checkpoint(str(tmp_path / 'missing.npz'), agent.environment_spec)
+
+
 def test_agent_restore_rejects_mismatches(tmp_path):
     path = str(tmp_path / 'trpo.npz')
     _agent(hidden_sizes=(8,)).save(path)
