@@ -4,11 +4,11 @@
 A concept's recipe is its TRPO training run in its own task (the task's config changes, TRPO's, the
 budget and the evaluations); Stack's also records its starts from the network first: the states in
 which the network hands over to Stack, under the Orient and Lift trained before it, and its run is
-then trained on at another seed (`STACK_FINE_TUNE`). The shipped Lift
-then replaces the one Stack's starts were recorded under: the scripted Lift cloned where the network
-hands Lift over, with that Lift's TRPO config and task changes (`LIFT_CLONE`), and fine-tuned inside
-the network (`LIFT_IN_NETWORK`). A selector's recipe is its DQN run over the frozen concepts, each
-selector after its children. Why each value is what it is is in docs/experiments.md.
+then trained on at another seed (`STACK_FINE_TUNE`). The shipped Lift then replaces the one Stack's
+starts were recorded under: the scripted Lift cloned where the network hands Lift over, with that
+Lift's TRPO config and task changes (`LIFT_CLONE`), fine-tuned inside the network (`LIFT_IN_NETWORK`),
+and again with reward terms for a centred, deep grasp (`LIFT_CENTRING`). A selector's recipe is its DQN
+run over the frozen concepts, each selector after its children. Why each value is what it is is in docs/experiments.md.
 """
 
 import dataclasses
@@ -85,6 +85,8 @@ class InNetworkRecipe:
     shipped_seed: int
     eval_every: int = 25  # Each step's training evaluations: updates between them, and episodes.
     eval_episodes: int = 50
+    # Changes to a concept's task config for these steps, over those it was trained with.
+    task_changes: Mapping[str, Mapping[str, Any]] = dataclasses.field(default_factory=dict)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -114,6 +116,12 @@ STACK_FINE_TUNE = FineTuneRecipe('stack', steps=500_000, shipped_seed=3)
 LIFT_CLONE = CloneRecipe('lift', episodes=600, network_handoffs=1.0, eval_episodes=200, shipped_seed=0)
 LIFT_IN_NETWORK = InNetworkRecipe(('lift',), rounds=1, steps=300_000, network_episodes=1000, network_seed=3000,
                                   shipped_seed=0)
+# Then 300,000 more there, its reward scaled down for a grasp off the prism's centre along its long axis
+# and for one shallow in the hand (both falling to 0 at 4 cm, the prism's half-length), kept likewise:
+# such grasps turn or drop the prism on the carry.
+LIFT_CENTRING = InNetworkRecipe(('lift',), rounds=1, steps=300_000, network_episodes=1000, network_seed=3000,
+                                shipped_seed=1,
+                                task_changes={'lift': dict(long_axis_range=0.04, grasp_depth_range=0.04)})
 
 # Grasp makes a few hundred decisions to its 95%, where DQN's paper settings (1,000 decisions before
 # learning, exploration decayed over 10,000) would still be exploring: scaled to that budget.

@@ -7,7 +7,8 @@
 Stages, in the order their inputs need (`STAGES`): Orient, Lift, Stack's starts recorded from the
 network under this run's Orient and Lift, Stack on them, Stack trained on at another seed (kept if it
 does as well in its task), the scripted Lift cloned where the network hands Lift over (it replaces the
-Lift), that clone fine-tuned inside the network (kept if the network does better), the Grasp selector,
+Lift), that clone fine-tuned inside the network (kept if the network does better), then again with
+reward terms for a grasp at the prism's centre and deep in the hand (kept likewise), the Grasp selector,
 the root over it, two 500-episode evaluations of the network (masking children outside their regions,
 and without masks, as the paper evaluated) on a seed no training drew, and the report. Each stage runs
 its recipe (`cnrl_suite.recipes`) into `DIR/runs/<stage>`; trained concepts go to `DIR/weights/`, where
@@ -45,16 +46,18 @@ from cnrl_suite.training import shipping
 from tasks.shared import recorded_starts
 
 STAGES = ('orient', 'lift', 'stack_handoffs', 'stack', 'stack_fine_tune', 'lift_clone', 'lift_in_network',
-          'grasp_selector', 'root_selector', 'evaluation', 'report')
+          'lift_centring', 'grasp_selector', 'root_selector', 'evaluation', 'report')
 NEEDS = {'lift': (), 'orient': (), 'stack_handoffs': ('orient', 'lift'), 'stack': ('stack_handoffs',),
          'stack_fine_tune': ('stack',), 'lift_clone': ('orient', 'lift', 'stack_handoffs'),
-         'lift_in_network': ('lift_clone', 'stack_fine_tune'), 'grasp_selector': ('orient', 'lift_in_network'),
+         'lift_in_network': ('lift_clone', 'stack_fine_tune'), 'lift_centring': ('lift_in_network',),
+         'grasp_selector': ('orient', 'lift_centring'),
          'root_selector': ('grasp_selector', 'stack_fine_tune'), 'evaluation': ('root_selector',),
          'report': ('evaluation',)}
 # Each stage's number in its seed (`stage_seed`), fixed when the stage was added, so that a new stage
 # leaves the others' seeds as they were.
 SEED_NUMBERS = {'orient': 0, 'lift': 1, 'stack_handoffs': 2, 'stack': 3, 'grasp_selector': 4, 'root_selector': 5,
-                'evaluation': 6, 'report': 7, 'lift_clone': 8, 'lift_in_network': 9, 'stack_fine_tune': 10}
+                'evaluation': 6, 'report': 7, 'lift_clone': 8, 'lift_in_network': 9, 'stack_fine_tune': 10,
+                'lift_centring': 11}
 STATE_FILE = 'pipeline.json'
 CONCEPT_CHECKPOINT = 'trpo.npz'  # A concept run's last checkpoint, which a later attempt trains on from.
 
@@ -343,16 +346,23 @@ class Pipeline:
 
     def _lift_in_network(self) -> dict:
         """The cloned Lift fine-tuned on the network's live hand-offs; kept if the network does better."""
-        recipe, b = recipes.LIFT_IN_NETWORK, self.budget
+        return self._in_network('lift_in_network', recipes.LIFT_IN_NETWORK)
+
+    def _lift_centring(self) -> dict:
+        """That Lift fine-tuned again with reward terms for a grasp at the prism's centre along its long
+        axis and deep in the hand (`recipes.LIFT_CENTRING`); kept if the network does better."""
+        return self._in_network('lift_centring', recipes.LIFT_CENTRING)
+
+    def _in_network(self, stage: str, recipe: recipes.InNetworkRecipe) -> dict:
+        b = self.budget
         config = in_network.InNetworkConfig(
             concepts=recipe.concepts, rounds=recipe.rounds, steps=b.in_network_steps or recipe.steps,
             eval_every=b.concept_eval_every or recipe.eval_every,
             eval_episodes=b.concept_eval_episodes or recipe.eval_episodes,
             network_episodes=b.in_network_episodes or recipe.network_episodes, network_seed=recipe.network_seed,
             ship_episodes=b.ship_episodes, start_weights=self.weights_dir, workers=self.workers,
-            handoff_concepts=b.lift_handoff_concepts)
-        run = in_network.InNetworkTraining(self.path('runs', 'lift_in_network'), config,
-                                           self.stage_seed('lift_in_network'))
+            handoff_concepts=b.lift_handoff_concepts, task_changes=recipe.task_changes)
+        run = in_network.InNetworkTraining(self.path('runs', stage), config, self.stage_seed(stage))
         state = run.run(progress_bar=True)
         in_network.copy_weights(run.weights, self.weights_dir)  # The kept weights (a copy of ours where none was).
         return dict(env_steps=sum(s['training_env_steps'] for s in state['steps']),

@@ -19,7 +19,7 @@ from cnrl_suite.training import runs
 # The paper's figures beside each stage (its concepts trained on 16 workers; it gives no wall times).
 PAPER = {'orient': '2-3 M samples', 'lift': 'over 7.5 M samples', 'stack': '2-3 M samples',
          'stack_handoffs': '', 'stack_fine_tune': '', 'lift_clone': '', 'lift_in_network': '',
-         'grasp_selector': 'not given',
+         'lift_centring': '', 'grasp_selector': 'not given',
          'root_selector': 'within 22,000 transitions',
          'evaluation': '500 of 500 episodes', 'report': ''}
 CONCEPT_STAGES = ('orient', 'lift', 'stack')
@@ -84,7 +84,7 @@ def _stage_rows(state):
         elif stage == 'lift_clone':
             done = (f'{record["demonstrations"]:,} scripted episodes of {record["episodes"]:,}', '',
                     f'{round(record["success_rate"] * record["eval_episodes"])} of {record["eval_episodes"]} hand-offs')
-        elif stage == 'lift_in_network':
+        elif stage in ('lift_in_network', 'lift_centring'):
             kept = 'kept' if record['kept'] else 'not kept'
             done = (f'{_count(record["env_steps"])} samples', '',
                     f'network {record["network_before"]:,} to {record["network_after"]:,} of '
@@ -135,7 +135,8 @@ def write(pipeline) -> dict:
     seed, summary = _record_episode(pipeline)
     machine = state['machine']
     stages = state['stages']
-    samples = sum(_samples(stages[s]) for s in CONCEPT_STAGES + ('stack_fine_tune', 'lift_in_network'))
+    samples = sum(_samples(stages[s])
+                  for s in CONCEPT_STAGES + ('stack_fine_tune', 'lift_in_network', 'lift_centring'))
     transitions = sum(stages[s]['env_steps'] for s in SELECTOR_STAGES)
     command = (f'python -m launch.reproduce --out {pipeline.out_dir} --seed {pipeline.seed}'
                + (f' --workers {pipeline.workers}' if pipeline.workers is not None else '')

@@ -52,6 +52,16 @@ class LiftConfig:
     # prism's centre along the finger line, so that closing pays only with the prism between the
     # fingers (TRPO otherwise learned to close beside it). 0 is the paper's r_p.
     centring_range: float = 0.03
+    # Choice, off (0) by default: the whole reward, the success bonus too, is scaled by
+    # r_l = 1 - min(l / long_axis_range, 1), l the pinch point's offset from the prism's centre along the
+    # prism's long axis, so that a grasp at the centre pays most: one off it turns the prism in the grip on
+    # Staging-2's carry (docs/experiments.md, "Version 0.25"). 0 is the paper's reward.
+    long_axis_range: float = 0.0
+    # Choice, off (0) by default: the whole reward is also scaled by r_g = 1 - min(max(g, 0) /
+    # grasp_depth_range, 1), g the grasp depth (`grasp_depth`: how far the prism's centre sits beyond the
+    # pinch point along the hand's axis), so that a grasp deep in the hand pays most: Staging-2's carry
+    # drops a prism held 1.6 cm or more out (docs/experiments.md, "Version 0.25"). 0 is the paper's reward.
+    grasp_depth_range: float = 0.0
     # Choice: that share of the unpinched reward pays for each opposed finger touching the prism. Off: at
     # 0.5 TRPO learned to push the prism with one finger.
     touch_weight: float = 0.0
@@ -104,7 +114,8 @@ class LiftConfig:
         step_limit=configs.COUNT, alpha_p=configs.POSITIVE, alpha_h=configs.POSITIVE, w_p=configs.NON_NEGATIVE,
         w_h=configs.NON_NEGATIVE, bonus=configs.POSITIVE, p_max=configs.POSITIVE,
         pinch_threshold=configs.POSITIVE, pinch_grip_width=configs.NON_NEGATIVE,
-        centring_range=configs.NON_NEGATIVE, touch_weight=configs.UNIT_INTERVAL,
+        centring_range=configs.NON_NEGATIVE, long_axis_range=configs.NON_NEGATIVE,
+        grasp_depth_range=configs.NON_NEGATIVE, touch_weight=configs.UNIT_INTERVAL,
         missed_grasp_pinch=configs.NON_NEGATIVE, hand_below_prism=configs.POSITIVE, tip_limit=configs.DEGREES,
         lift_height=configs.POSITIVE, grasp_depth_max=configs.POSITIVE, cylinder_radius=configs.POSITIVE,
         hand_distance_max=configs.POSITIVE,
@@ -187,6 +198,15 @@ class LiftConcept(concept.ConceptDefinition):
         offset = abs((world.pinch_pos - world.prism_pos) @ geometry.finger_line(world.pinch_xmat))
         return 1.0 - min(offset / self.config.centring_range, 1.0)
 
+    def long_axis_offset(self, world) -> float:
+        """The pinch point's offset from the prism's centre along the prism's long axis (its x), in metres."""
+        return float((world.pinch_pos - world.prism_pos) @ world.prism_xmat.reshape(3, 3)[:, 0])
+
+    def long_axis_centring(self, world) -> float:
+        """r_l: 1 with the pinch point at the prism's centre along its long axis, falling to 0 at
+        long_axis_range (which must be set)."""
+        return 1.0 - min(abs(self.long_axis_offset(world)) / self.config.long_axis_range, 1.0)
+
     def grasp_depth(self, world) -> float:
         """How far the prism's centre sits beyond the pinch point along the hand's axis (pinch frame z,
         out of the palm), in metres: small for a grasp deep in the hand."""
@@ -233,6 +253,14 @@ class LiftConcept(concept.ConceptDefinition):
         return ()
 
     def reward(self, world, context, t):
+        reward = self._shaped_reward(world, context, t)
+        if self.config.long_axis_range:
+            reward *= self.long_axis_centring(world)
+        if self.config.grasp_depth_range:
+            reward *= 1.0 - min(max(self.grasp_depth(world), 0.0) / self.config.grasp_depth_range, 1.0)
+        return reward
+
+    def _shaped_reward(self, world, context, t):
         c = self.config
         decay = concept.step_decay(t, c.step_limit)
         if self.succeeded(world, context):

@@ -20,7 +20,7 @@ the steps it finished and resumes the running one from its training checkpoint.
 
 import dataclasses
 import os
-from typing import Optional, Tuple
+from typing import Any, Mapping, Optional, Tuple
 
 from cnrl_suite import evaluation
 from cnrl_suite import learned
@@ -64,6 +64,9 @@ class InNetworkConfig:
     # (`ConceptTrainingConfig.successor_bonus`); 0: none. Stack, whose success ends the task, trains
     # without it.
     successor_bonus: float = 0.0
+    # Task config changes a concept trains with from this run on, over those it was trained with
+    # ({concept: {field: value}}, e.g. a reward term); the concept ships with them. Empty: none.
+    task_changes: Mapping[str, Mapping[str, Any]] = dataclasses.field(default_factory=dict)
 
     FIELD_BOUNDS = dict(
         rounds=configs.COUNT, steps=configs.COUNT, handoff_share=configs.Bound(0.0, 1.0, low_open=True),
@@ -78,19 +81,25 @@ class InNetworkConfig:
         if not self.concepts or unknown or len(set(self.concepts)) != len(self.concepts):
             raise ValueError(f'concepts must name each of {learned.CONTROL_CONCEPTS} at most once, got '
                              f'{self.concepts!r}')
+        unchanged = sorted(set(self.task_changes) - set(self.concepts))
+        if unchanged:
+            raise ValueError(f'task_changes name {unchanged!r}, which this run does not train ({self.concepts!r})')
         for name in self.concepts:
             if not os.path.exists(os.path.join(self.start_weights, f'{name}.npz')):
                 raise ValueError(f'{self.start_weights} holds no {name}.npz to start {name} from')
 
     def settings(self, seed: int) -> dict:
-        """What a resume must match (the workers may differ). No successor bonus and learned hand-offs
-        are left out, so that runs from before those fields existed still resume."""
+        """What a resume must match (the workers may differ). A field at its default where it was added
+        later (no successor bonus, learned hand-offs, no task changes) is left out, so that runs from
+        before those fields existed still resume."""
         fields = dataclasses.asdict(self)
         del fields['workers']
         if not self.successor_bonus:
             del fields['successor_bonus']
         if self.handoff_concepts == 'learned':
             del fields['handoff_concepts']
+        if not self.task_changes:
+            del fields['task_changes']
         return dict(fields, concepts=list(self.concepts), seed=seed)
 
 
@@ -161,7 +170,8 @@ class InNetworkTraining:
     def _step(self, round_index: int, concept: str, progress_bar: bool) -> None:
         name = f'round-{round_index}-{concept}'
         training = concept_training.ConceptTrainingConfig(
-            concept, self.config.steps, task_overrides=learned.trained_overrides(self.weights, concept),
+            concept, self.config.steps, task_overrides=dict(learned.trained_overrides(self.weights, concept),
+                                                            **self.config.task_changes.get(concept, {})),
             workers=self.config.workers, eval_every=self.config.eval_every, eval_episodes=self.config.eval_episodes,
             init_from=os.path.join(self.weights, f'{concept}.npz'), network_handoffs=self.config.handoff_share,
             handoff_weights=self.weights, handoff_concepts=self.config.handoff_concepts,

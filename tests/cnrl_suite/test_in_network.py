@@ -19,6 +19,7 @@ class _Steps:
 
     def __init__(self, monkeypatch, successes):
         self.successes, self.trained, self.bonuses, self.handoff_concepts = list(successes), [], [], []
+        self.task_overrides = []
         monkeypatch.setattr(in_network.concept_training, 'train_concept', self._train)
         monkeypatch.setattr(in_network.shipping, 'ship_concept', lambda run, dest, episodes: None)
         monkeypatch.setattr(in_network.InNetworkTraining, '_evaluate', self._evaluate)
@@ -28,6 +29,7 @@ class _Steps:
         self.trained.append(config.concept)
         self.bonuses.append(config.successor_bonus)
         self.handoff_concepts.append(config.handoff_concepts)
+        self.task_overrides.append(dict(config.task_overrides))
         os.makedirs(out_dir, exist_ok=True)
         with open(os.path.join(out_dir, 'progress.json'), 'w') as f:
             json.dump(dict(wall_seconds=1.0), f)
@@ -86,6 +88,29 @@ def test_the_scripted_network_can_hand_over_and_is_then_in_the_settings(monkeypa
     assert 'handoff_concepts' not in in_network.InNetworkConfig().settings(0)  # Older runs still resume.
 
 
+def test_task_changes_go_over_the_trained_overrides_of_their_concept_only(monkeypatch, tmp_path):
+    steps = _Steps(monkeypatch, [980, 981, 979])
+    config = in_network.InNetworkConfig(concepts=('lift', 'stack'), rounds=1,
+                                        task_changes={'lift': {'long_axis_range': 0.04, 'alpha_h': 1.0}})
+    in_network.InNetworkTraining(str(tmp_path), config, seed=0).run()
+    shipped_lift = learned.trained_overrides(learned.WEIGHTS_DIR, 'lift')
+    assert shipped_lift['alpha_h'] == 0.5
+    assert steps.task_overrides == [dict(shipped_lift, long_axis_range=0.04, alpha_h=1.0),
+                                    learned.trained_overrides(learned.WEIGHTS_DIR, 'stack')]
+    assert config.settings(0)['task_changes'] == {'lift': {'long_axis_range': 0.04, 'alpha_h': 1.0}}
+    assert 'task_changes' not in in_network.InNetworkConfig().settings(0)  # Older runs still resume.
+
+
+def test_the_launcher_reads_task_changes_and_refuses_one_without_its_concept(capsys, tmp_path):
+    from launch import train_in_network  # pylint: disable=import-outside-toplevel
+    with pytest.raises(SystemExit):
+        train_in_network.main(['--out', str(tmp_path / 'run'), '--set', 'long_axis_range=0.04'])
+    assert 'CONCEPT.FIELD=VALUE' in capsys.readouterr().err
+    read = train_in_network._task_changes  # pylint: disable=protected-access
+    changes = read(['lift.long_axis_range=0.04', 'lift.alpha_h=1.0'])
+    assert changes == {'lift': {'long_axis_range': 0.04, 'alpha_h': 1.0}}
+
+
 @pytest.mark.parametrize('fields, message', [
     (dict(handoff_concepts='random'), 'handoff_concepts'),
     (dict(successor_bonus=-1.0), 'successor_bonus'),
@@ -94,6 +119,7 @@ def test_the_scripted_network_can_hand_over_and_is_then_in_the_settings(monkeypa
     (dict(concepts=()), 'at most once'),
     (dict(handoff_share=0.0), 'handoff_share'),
     (dict(start_weights='assets'), 'holds no stack.npz'),
+    (dict(concepts=('stack',), task_changes={'lift': {'long_axis_range': 0.04}}), 'does not train'),
 ])
 def test_bad_configs_are_refused(fields, message):
     with pytest.raises(ValueError, match=message):

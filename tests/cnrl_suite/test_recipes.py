@@ -67,18 +67,27 @@ def test_the_shipped_stack_is_its_recipe_trained_on_with_the_fine_tuning_recipe(
     assert 'init_from' not in base and provenance['recipe'] == base['recipe'] == 'stack'
 
 
-def test_the_shipped_lift_is_the_clone_recipe_fine_tuned_with_the_in_network_recipe():
-    provenance = _provenance('lift')
-    (command,) = provenance['commands']  # The in-network step's `train_concept(...)` call, as Python.
+def _check_in_network_step(provenance, recipe):
+    """`provenance` is the in-network step of `recipe`: its `train_concept(...)` call, as Python."""
+    (command,) = provenance['commands']
     config, seed = eval(command, {'train_concept': lambda config, seed: (config, seed),  # pylint: disable=eval-used
                                   'ConceptTrainingConfig': training.ConceptTrainingConfig})
-    recipe = recipes.LIFT_IN_NETWORK
     assert recipe.concepts == ('lift',) and recipe.rounds == 1
     assert seed == in_network.step_seed(recipe.shipped_seed, 0, 'lift')
     assert (config.concept, config.steps, config.network_handoffs) == ('lift', recipe.steps, 1.0)
     assert (config.eval_every, config.eval_episodes) == (recipe.eval_every, recipe.eval_episodes)
-    assert dict(config.task_overrides) == dict(recipes.LIFT.task_overrides) == provenance['overrides']
+    overrides = dict(recipes.LIFT.task_overrides, **recipe.task_changes.get('lift', {}))
+    assert dict(config.task_overrides) == overrides == provenance['overrides']
     assert config.init_from == provenance['init_from'] and config.handoff_weights == os.path.dirname(config.init_from)
+
+
+def test_the_shipped_lift_is_the_clone_recipe_fine_tuned_with_the_in_network_recipes():
+    centring = _provenance('lift')
+    _check_in_network_step(centring, recipes.LIFT_CENTRING)
+    assert recipes.LIFT_CENTRING.task_changes == {'lift': dict(long_axis_range=0.04, grasp_depth_range=0.04)}
+    provenance = centring['init_from_provenance']
+    _check_in_network_step(provenance, recipes.LIFT_IN_NETWORK)
+    assert recipes.LIFT_IN_NETWORK.task_changes == {}
 
     clone = provenance['init_from_provenance']
     (clone_command,) = clone['commands']

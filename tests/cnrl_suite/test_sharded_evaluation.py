@@ -22,22 +22,21 @@ def test_shards_are_contiguous_and_cover_every_episode_once():
 
 
 def test_a_shard_starting_at_episode_k_runs_the_serial_runs_episode_k():
-    # Episode 59 at seed 2000 fails (Stack runs out of its steps, then the episode out of its): its
-    # record carries a cause and its ends.
+    # Episode 2 at seed 2004 fails (Orient tips the prism): its record carries a cause and its ends.
     network = library.build('multilevel', 'learned')
-    serial = evaluation.run_episodes(network, seed=2000, first=0, count=61)
-    shard = evaluation.run_episodes(network, seed=2000, first=58, count=3)
-    assert [dataclasses.asdict(r) for r in shard] == [dataclasses.asdict(r) for r in serial[58:]]
-    assert [r.index for r in shard] == [58, 59, 60]
-    assert shard[1].cause == 'stack: time_limit' and not shard[1].success
-    assert hierarchy.loop_at_episode(network, 2000, 59).run_episode().env_steps == shard[1].env_steps
+    serial = evaluation.run_episodes(network, seed=2004, first=0, count=4)
+    shard = evaluation.run_episodes(network, seed=2004, first=1, count=3)
+    assert [dataclasses.asdict(r) for r in shard] == [dataclasses.asdict(r) for r in serial[1:]]
+    assert [r.index for r in shard] == [1, 2, 3]
+    assert shard[1].cause == 'orient: prism_tipped' and not shard[1].success
+    assert hierarchy.loop_at_episode(network, 2004, 2).run_episode().env_steps == shard[1].env_steps
     # Records merge in episode order, whichever worker returned them first.
-    split = serial[:58] + shard
-    merged = evaluation.summarize(list(reversed(split)), seed=2000, wall_seconds=1.0)
-    whole = evaluation.summarize(serial, seed=2000, wall_seconds=2.0)
-    assert _result(merged) == _result(whole) and whole.failed_episodes[0]['episode'] == 59
+    split = serial[:1] + shard
+    merged = evaluation.summarize(list(reversed(split)), seed=2004, wall_seconds=1.0)
+    whole = evaluation.summarize(serial, seed=2004, wall_seconds=2.0)
+    assert _result(merged) == _result(whole) and whole.failed_episodes[0]['episode'] == 2
     with pytest.raises(ValueError, match='not episodes 0, 1, ...'):
-        evaluation.summarize(split[1:], seed=2000, wall_seconds=1.0)
+        evaluation.summarize(split[1:], seed=2004, wall_seconds=1.0)
 
 
 @pytest.mark.ray

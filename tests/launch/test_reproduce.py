@@ -64,11 +64,17 @@ def test_a_smoke_run_killed_in_a_stage_resumes_and_skips_the_finished_ones(tmp_p
     report = (out / 'report.md').read_text()
     assert '| orient | 2,048 samples (attempt 1 of 3; 6,144 in all) |' in report and 'raw MuJoCo ceiling' in report
     provenance = json.loads((out / 'weights' / 'lift.json').read_text())
-    clone = provenance['init_from_provenance'] if state['stages']['lift_in_network']['kept'] else provenance
+    clone = provenance
+    for stage in ('lift_centring', 'lift_in_network'):  # Each kept step's Lift went on from the one before.
+        if state['stages'][stage]['kept']:
+            clone = clone['init_from_provenance']
     assert clone['commands'][0].startswith('launch.reproduce stage lift_clone')
     assert clone['settings']['trpo_overrides'] == dict(recipes.LIFT.trpo_overrides)  # The Lift recipe's.
     assert clone['overrides'] == dict(recipes.LIFT.task_overrides)
     assert '| lift_in_network | 2,048 samples |' in report and ' of 2 hand-offs |' in report
+    assert '| lift_centring | 2,048 samples |' in report
+    centring = json.loads((out / 'runs' / 'lift_centring' / 'in_network.json').read_text())
+    assert centring['settings']['task_changes'] == recipes.LIFT_CENTRING.task_changes
     stack, fine_tune = state['stages']['stack'], state['stages']['stack_fine_tune']
     assert (fine_tune['run'], fine_tune['init_from']) == ('runs/stack_fine_tune', f'{stack["run"]}/trpo.npz')
     assert fine_tune['seed'] == reproduce.Pipeline('unused', seed=3).stage_seed('stack_fine_tune')

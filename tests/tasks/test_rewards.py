@@ -86,6 +86,56 @@ def test_lift_reward_cases():
     assert concept.reward(lifted, {}, t=40) == pytest.approx(0.2 * 50.0)
 
 
+def test_lift_long_axis_centring_scales_the_whole_reward():
+    centred = lift.LiftConcept(lift.LiftConfig(long_axis_range=0.04))
+    paper = lift.LiftConcept()
+    prism = np.array([0.1, 0., 0.015])
+    # The prism's long axis (its x) along world y; the finger line (pinch x) along world x.
+    off_centre = dict(prism_xmat=_DOWN_ALONG_Y)
+    half_open = helpers.synthetic_world(prism_pos=prism, pinch_pos=prism + [0., 0.01, 0.],
+                                        thumb_tip_pos=[0., 0.0525, 0.], finger_3_tip_pos=[0., 0., 0.], **off_centre)
+    raised = prism + [0., 0., 0.025]
+    pinched = helpers.synthetic_world(prism_pos=raised, pinch_pos=raised + [0., -0.01, 0.],
+                                      thumb_tip_pos=[0., 0.022, 0.], finger_3_tip_pos=[0., -0.022, 0.],
+                                      contacts=np.array([0., 0., 1., 0., 1., 1.]), **off_centre)
+    lifted = helpers.synthetic_world(prism_pos=prism + [0., 0., 0.06], pinch_pos=prism + [0., 0.01, 0.06],
+                                     **off_centre)
+    for world, offset in ((half_open, 0.01), (pinched, -0.01), (lifted, 0.01)):
+        assert centred.long_axis_offset(world) == pytest.approx(offset)
+        assert paper.reward(world, {}, t=10) > 0
+        assert centred.reward(world, {}, t=10) == pytest.approx(0.75 * paper.reward(world, {}, t=10))
+    assert centred.reward(lifted, {}, t=10) == pytest.approx(0.75 * 0.8 * 50.0)  # The bonus too.
+    at_centre = lifted._replace(pinch_pos=lifted.prism_pos)
+    assert centred.reward(at_centre, {}, t=10) == paper.reward(at_centre, {}, t=10)
+    at_the_end = lifted._replace(pinch_pos=lifted.prism_pos + [0., 0.05, 0.])
+    assert centred.reward(at_the_end, {}, t=10) == 0.0
+    with pytest.raises(ValueError, match='long_axis_range'):
+        lift.LiftConfig(long_axis_range=-0.01)
+
+
+def test_lift_grasp_depth_range_scales_the_whole_reward():
+    deep = lift.LiftConcept(lift.LiftConfig(grasp_depth_range=0.04))
+    paper = lift.LiftConcept()
+    prism = np.array([0.1, 0., 0.015])
+    # Identity frames: the hand's axis (pinch z, out of the palm) points up, so a prism's centre 1 cm above
+    # the pinch point sits 1 cm out of the hand (grasp depth 0.01) and 1 cm below it, palm-wards, -0.01.
+    raised = prism + [0., 0., 0.025]
+    pinched = helpers.synthetic_world(prism_pos=raised, pinch_pos=raised - [0., 0., 0.01],
+                                      thumb_tip_pos=[0., 0.022, 0.], finger_3_tip_pos=[0., -0.022, 0.],
+                                      contacts=np.array([0., 0., 1., 0., 1., 1.]))
+    assert deep.grasp_depth(pinched) == pytest.approx(0.01)
+    assert deep.reward(pinched, {}, t=0) == pytest.approx(0.75 * paper.reward(pinched, {}, t=0))
+    in_the_palm = pinched._replace(pinch_pos=raised + [0., 0., 0.01])  # Depth -0.01: no cut.
+    assert deep.reward(in_the_palm, {}, t=0) == paper.reward(in_the_palm, {}, t=0) > 0
+    lifted = helpers.synthetic_world(prism_pos=prism + [0., 0., 0.06], pinch_pos=prism + [0., 0., 0.03])
+    assert deep.reward(lifted, {}, t=0) == pytest.approx(0.25 * 50.0)  # 3 cm out: the bonus too.
+    both = lift.LiftConcept(lift.LiftConfig(grasp_depth_range=0.04, long_axis_range=0.04))
+    aside = pinched._replace(pinch_pos=pinched.pinch_pos + [0.01, 0., 0.])  # The long axis is world x here.
+    assert both.reward(aside, {}, t=0) == pytest.approx(0.75 * 0.75 * paper.reward(aside, {}, t=0))
+    with pytest.raises(ValueError, match='grasp_depth_range'):
+        lift.LiftConfig(grasp_depth_range=-0.01)
+
+
 def test_full_task_stages():
     concept = grasp_and_stack.GraspAndStackConcept()
     config = concept.config
