@@ -14,9 +14,9 @@ from dm_env import specs
 import numpy as np
 
 from agents import checkpointing
+from agents import core
 from agents.dqn import actor as dqn_actor
 from agents.dqn import agent as dqn_agent
-from agents import core
 from agents.trpo import actor as trpo_actor
 from agents.trpo import agent as trpo_agent
 from cnrl_suite import concepts

@@ -132,6 +132,11 @@ class LiftConfig:
         concept.check_bonus('bonus', self.bonus, self.w_p + self.w_h, self.step_limit)
 
 
+def _falloff(distance: float, scale: float) -> float:
+    """1 at distance 0, falling linearly to 0 at `scale` and beyond: the reward's centring factors."""
+    return 1.0 - min(distance / scale, 1.0)
+
+
 class LiftConcept(concept.ConceptDefinition):
     """Lift's definition, shared by its task and by concept networks."""
 
@@ -196,16 +201,11 @@ class LiftConcept(concept.ConceptDefinition):
         if not self.config.centring_range:
             return 1.0
         offset = abs((world.pinch_pos - world.prism_pos) @ geometry.finger_line(world.pinch_xmat))
-        return 1.0 - min(offset / self.config.centring_range, 1.0)
+        return _falloff(offset, self.config.centring_range)
 
     def long_axis_offset(self, world) -> float:
         """The pinch point's offset from the prism's centre along the prism's long axis (its x), in metres."""
         return float((world.pinch_pos - world.prism_pos) @ world.prism_xmat.reshape(3, 3)[:, 0])
-
-    def long_axis_centring(self, world) -> float:
-        """r_l: 1 with the pinch point at the prism's centre along its long axis, falling to 0 at
-        long_axis_range (which must be set)."""
-        return 1.0 - min(abs(self.long_axis_offset(world)) / self.config.long_axis_range, 1.0)
 
     def grasp_depth(self, world) -> float:
         """How far the prism's centre sits beyond the pinch point along the hand's axis (pinch frame z,
@@ -254,10 +254,10 @@ class LiftConcept(concept.ConceptDefinition):
 
     def reward(self, world, context, t):
         reward = self._shaped_reward(world, context, t)
-        if self.config.long_axis_range:
-            reward *= self.long_axis_centring(world)
-        if self.config.grasp_depth_range:
-            reward *= 1.0 - min(max(self.grasp_depth(world), 0.0) / self.config.grasp_depth_range, 1.0)
+        if self.config.long_axis_range:  # r_l.
+            reward *= _falloff(abs(self.long_axis_offset(world)), self.config.long_axis_range)
+        if self.config.grasp_depth_range:  # r_g.
+            reward *= _falloff(max(self.grasp_depth(world), 0.0), self.config.grasp_depth_range)
         return reward
 
     def _shaped_reward(self, world, context, t):
